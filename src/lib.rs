@@ -4,3 +4,6 @@
 pub use skillgraph_graph as graph;
 pub use skillgraph_marl as marl;
 pub use skillgraph_sim as sim;
+
+pub mod bench;
+pub mod cli;

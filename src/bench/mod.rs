@@ -1,0 +1,21 @@
+//! `skillgraph bench …`: benchmarks printing one line per figure, `name value unit`.
+
+pub mod marl;
+pub mod sim;
+
+use clap::Subcommand;
+
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Simulator steps/s (single environment, batch, scaling in N).
+    Sim(sim::SimBenchArgs),
+    /// local-MADDPG episode time, env-steps/s and updates/s.
+    Marl(marl::MarlBenchArgs),
+}
+
+pub fn run(command: BenchCommand) -> anyhow::Result<()> {
+    match command {
+        BenchCommand::Sim(args) => sim::run(args),
+        BenchCommand::Marl(args) => marl::run(args),
+    }
+}

@@ -1,0 +1,65 @@
+//! The command line: one submodule per command group. `main.rs` parses and calls [`run`].
+//! Input errors exit with code 2 and a one-line message naming the field; other failures exit 1.
+
+pub mod sim;
+pub mod skill;
+
+use clap::{Parser, Subcommand};
+
+/// A problem with what the user typed (bad vector, unknown family, …): exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+impl InputError {
+    pub fn new(message: impl Into<String>) -> Self {
+        Self(message.into())
+    }
+}
+
+#[derive(Debug, Parser)]
+#[command(name = "skillgraph", version, about = "Pick, blend or refine multi-agent skills with a skill graph")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Swarm simulator: run episodes and render snapshots.
+    Sim {
+        #[command(subcommand)]
+        command: sim::SimCommand,
+    },
+    /// Train and evaluate single skills with local-MADDPG.
+    Skill {
+        #[command(subcommand)]
+        command: skill::SkillCommand,
+    },
+    /// Benchmarks; each prints one line per figure: `name value unit`.
+    Bench {
+        #[command(subcommand)]
+        command: crate::bench::BenchCommand,
+    },
+}
+
+/// Runs a parsed command line and returns the process exit code.
+pub fn run(cli: Cli) -> i32 {
+    let result = match cli.command {
+        Command::Sim { command } => sim::run(command),
+        Command::Skill { command } => skill::run(command),
+        Command::Bench { command } => crate::bench::run(command),
+    };
+    match result {
+        Ok(()) => 0,
+        Err(err) => {
+            if let Some(input) = err.downcast_ref::<InputError>() {
+                eprintln!("error: {input}");
+                2
+            } else {
+                eprintln!("error: {err:#}");
+                1
+            }
+        }
+    }
+}

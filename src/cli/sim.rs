@@ -1,0 +1,10 @@
+//! `skillgraph sim …`: run simulator episodes and render them.
+
+use clap::Subcommand;
+
+#[derive(Debug, Subcommand)]
+pub enum SimCommand {}
+
+pub fn run(command: SimCommand) -> anyhow::Result<()> {
+    match command {}
+}
