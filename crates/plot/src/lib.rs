@@ -26,7 +26,9 @@ pub fn ensure_font() {
     REGISTER.call_once(|| {
         for style in [FontStyle::Normal, FontStyle::Bold] {
             // The bytes are a valid TrueType file compiled into the binary.
-            plotters::style::register_font(FONT, style, FONT_BYTES).expect("embedded font parses");
+            if plotters::style::register_font(FONT, style, FONT_BYTES).is_err() {
+                panic!("the embedded font does not parse");
+            }
         }
     });
 }
