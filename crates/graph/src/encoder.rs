@@ -1,0 +1,300 @@
+//! Environment and task encoders (SPEC §3.1): MLPs from normalised features to the embedding
+//! space. Weights are drawn from a seeded RNG; a trainable (candle) and a fast inference form share them.
+
+use candle_core::{Device, Tensor, Var};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Hidden-layer activation. The reference uses tanh; the paper says Leaky-ReLU (SPEC §3.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    Tanh,
+    LeakyRelu,
+    Relu,
+}
+
+/// Negative slope of Leaky-ReLU (PyTorch default).
+pub const LEAKY_SLOPE: f32 = 0.01;
+
+impl Activation {
+    fn apply(self, x: f32) -> f32 {
+        match self {
+            Activation::Tanh => x.tanh(),
+            Activation::LeakyRelu => {
+                if x > 0.0 {
+                    x
+                } else {
+                    LEAKY_SLOPE * x
+                }
+            }
+            Activation::Relu => x.max(0.0),
+        }
+    }
+
+    fn apply_tensor(self, x: &Tensor) -> candle_core::Result<Tensor> {
+        match self {
+            Activation::Tanh => x.tanh(),
+            Activation::LeakyRelu => {
+                let neg = (x.clamp(f32::MIN, 0.0)? * (LEAKY_SLOPE as f64 - 1.0))?;
+                x + neg
+            }
+            Activation::Relu => x.relu(),
+        }
+    }
+}
+
+/// Shape of an encoder: hidden widths, output dimension and activation. The output is always tanh
+/// (ref), so embeddings start inside the unit cube; the entity-norm loss keeps them in the unit ball.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EncoderConfig {
+    pub hidden: Vec<usize>,
+    pub dim: usize,
+    pub activation: Activation,
+}
+
+impl Default for EncoderConfig {
+    /// SPEC §4: 3 hidden layers of 256, embedding dimension 96, tanh (ref).
+    fn default() -> Self {
+        EncoderConfig { hidden: vec![256, 256, 256], dim: 96, activation: Activation::Tanh }
+    }
+}
+
+/// One dense layer, PyTorch layout: `weight` is `out × in` row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dense {
+    pub in_dim: usize,
+    pub out_dim: usize,
+    pub weight: Vec<f32>,
+    pub bias: Vec<f32>,
+}
+
+impl Dense {
+    /// PyTorch's default init: W, b ~ U(−1/√fan_in, 1/√fan_in), from the seeded RNG.
+    pub fn init(in_dim: usize, out_dim: usize, rng: &mut ChaCha8Rng) -> Dense {
+        let bound = 1.0 / (in_dim as f32).sqrt();
+        let mut u = |n: usize| (0..n).map(|_| rng.random_range(-bound..bound)).collect::<Vec<f32>>();
+        Dense { in_dim, out_dim, weight: u(in_dim * out_dim), bias: u(out_dim) }
+    }
+}
+
+/// Initial layers of an encoder from `in_dim` through `cfg`.
+pub fn init_layers(in_dim: usize, cfg: &EncoderConfig, rng: &mut ChaCha8Rng) -> Vec<Dense> {
+    let mut dims = vec![in_dim];
+    dims.extend(&cfg.hidden);
+    dims.push(cfg.dim);
+    dims.windows(2).map(|w| Dense::init(w[0], w[1], rng)).collect()
+}
+
+/// The trainable form: candle variables, one (weight, bias) pair per layer.
+pub struct TrainableEncoder {
+    pub layers: Vec<(Var, Var)>,
+    activation: Activation,
+}
+
+impl TrainableEncoder {
+    pub fn new(layers: &[Dense], activation: Activation, dev: &Device) -> candle_core::Result<Self> {
+        let layers = layers
+            .iter()
+            .map(|l| {
+                Ok((
+                    Var::from_tensor(&Tensor::from_slice(&l.weight, (l.out_dim, l.in_dim), dev)?)?,
+                    Var::from_tensor(&Tensor::from_slice(&l.bias, l.out_dim, dev)?)?,
+                ))
+            })
+            .collect::<candle_core::Result<Vec<_>>>()?;
+        Ok(TrainableEncoder { layers, activation })
+    }
+
+    pub fn vars(&self) -> Vec<Var> {
+        self.layers.iter().flat_map(|(w, b)| [w.clone(), b.clone()]).collect()
+    }
+
+    pub fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+        let mut h = x.clone();
+        let last = self.layers.len() - 1;
+        for (i, (w, b)) in self.layers.iter().enumerate() {
+            h = h.matmul(&w.as_tensor().t()?)?.broadcast_add(b.as_tensor())?;
+            h = if i == last { h.tanh()? } else { self.activation.apply_tensor(&h)? };
+        }
+        Ok(h)
+    }
+
+    /// Current weights as plain layers.
+    pub fn export(&self) -> candle_core::Result<Vec<Dense>> {
+        self.layers
+            .iter()
+            .map(|(w, b)| {
+                let (out_dim, in_dim) = w.as_tensor().dims2()?;
+                Ok(Dense {
+                    in_dim,
+                    out_dim,
+                    weight: w.as_tensor().flatten_all()?.to_vec1()?,
+                    bias: b.as_tensor().to_vec1()?,
+                })
+            })
+            .collect()
+    }
+}
+
+/// The inference form: weights transposed to `in × out` so a row-vector product is a sequence of
+/// vectorised axpys; batches use a blocked matrix product.
+#[derive(Clone, Debug)]
+pub struct Encoder {
+    layers: Vec<Dense>,
+    transposed: Vec<Vec<f32>>,
+    activation: Activation,
+}
+
+/// Batches at least this large go through the blocked matrix product.
+const GEMM_MIN_ROWS: usize = 4;
+
+impl Encoder {
+    pub fn new(layers: Vec<Dense>, activation: Activation) -> Encoder {
+        let transposed = layers
+            .iter()
+            .map(|l| {
+                let mut t = vec![0.0; l.weight.len()];
+                for o in 0..l.out_dim {
+                    for i in 0..l.in_dim {
+                        t[i * l.out_dim + o] = l.weight[o * l.in_dim + i];
+                    }
+                }
+                t
+            })
+            .collect();
+        Encoder { layers, transposed, activation }
+    }
+
+    pub fn layers(&self) -> &[Dense] {
+        &self.layers
+    }
+
+    pub fn activation(&self) -> Activation {
+        self.activation
+    }
+
+    pub fn in_dim(&self) -> usize {
+        self.layers[0].in_dim
+    }
+
+    pub fn out_dim(&self) -> usize {
+        self.layers[self.layers.len() - 1].out_dim
+    }
+
+    /// Encodes `rows` inputs (`rows × in_dim` row-major) into `rows × out_dim`.
+    pub fn forward_batch(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        let mut h = x.to_vec();
+        let last = self.layers.len() - 1;
+        for (li, (l, wt)) in self.layers.iter().zip(&self.transposed).enumerate() {
+            let mut y = Vec::with_capacity(rows * l.out_dim);
+            for _ in 0..rows {
+                y.extend_from_slice(&l.bias);
+            }
+            if rows >= GEMM_MIN_ROWS {
+                // SAFETY: the slices hold exactly rows×in, in×out and rows×out f32 values with the
+                // row-major strides passed here.
+                unsafe {
+                    matrixmultiply::sgemm(
+                        rows,
+                        l.in_dim,
+                        l.out_dim,
+                        1.0,
+                        h.as_ptr(),
+                        l.in_dim as isize,
+                        1,
+                        wt.as_ptr(),
+                        l.out_dim as isize,
+                        1,
+                        1.0,
+                        y.as_mut_ptr(),
+                        l.out_dim as isize,
+                        1,
+                    );
+                }
+            } else {
+                for (xr, yr) in h.chunks_exact(l.in_dim).zip(y.chunks_exact_mut(l.out_dim)) {
+                    for (xi, wrow) in xr.iter().zip(wt.chunks_exact(l.out_dim)) {
+                        for (yo, w) in yr.iter_mut().zip(wrow) {
+                            *yo += xi * w;
+                        }
+                    }
+                }
+            }
+            let act = if li == last { Activation::Tanh } else { self.activation };
+            y.iter_mut().for_each(|v| *v = act.apply(*v));
+            h = y;
+        }
+        h
+    }
+
+    pub fn forward(&self, x: &[f32]) -> Vec<f32> {
+        self.forward_batch(x, 1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn tiny() -> Vec<Dense> {
+        vec![
+            Dense { in_dim: 2, out_dim: 2, weight: vec![1.0, -1.0, 0.5, 2.0], bias: vec![0.0, 0.1] },
+            Dense { in_dim: 2, out_dim: 1, weight: vec![1.0, 1.0], bias: vec![-0.2] },
+        ]
+    }
+
+    #[test]
+    fn forward_matches_a_hand_computed_mlp() {
+        // x = (1, 0.5): hidden pre = (1·1 − 1·0.5, 0.5·1 + 2·0.5 + 0.1) = (0.5, 1.6)
+        // out = tanh(tanh(0.5) + tanh(1.6) − 0.2)
+        let enc = Encoder::new(tiny(), Activation::Tanh);
+        let want = (0.5f32.tanh() + 1.6f32.tanh() - 0.2).tanh();
+        assert!((enc.forward(&[1.0, 0.5])[0] - want).abs() < 1e-6);
+        let leaky = Encoder::new(tiny(), Activation::LeakyRelu);
+        let x = [-1.0, 0.0]; // hidden pre = (−1, −0.4) → leaky (−0.01, −0.004)
+        assert!((leaky.forward(&x)[0] - (-0.01f32 - 0.004 - 0.2).tanh()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn batch_product_equals_row_by_row() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let cfg = EncoderConfig { hidden: vec![32, 32], dim: 8, activation: Activation::Tanh };
+        let enc = Encoder::new(init_layers(9, &cfg, &mut rng), cfg.activation);
+        let x: Vec<f32> = (0..9 * 10).map(|i| (i as f32 * 0.1).cos()).collect();
+        let batch = enc.forward_batch(&x, 10);
+        for r in 0..10 {
+            let single = enc.forward(&x[r * 9..(r + 1) * 9]);
+            for k in 0..8 {
+                assert!((batch[r * 8 + k] - single[k]).abs() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn trainable_and_inference_forms_agree() {
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let cfg = EncoderConfig { hidden: vec![16], dim: 4, activation: Activation::LeakyRelu };
+        let layers = init_layers(3, &cfg, &mut rng);
+        let t = TrainableEncoder::new(&layers, cfg.activation, &Device::Cpu).unwrap();
+        let x = [0.2f32, -0.7, 0.9];
+        let got = t.forward(&Tensor::from_slice(&x, (1, 3), &Device::Cpu).unwrap()).unwrap();
+        let got = got.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        let want = Encoder::new(layers, cfg.activation).forward(&x);
+        for (a, b) in got.iter().zip(&want) {
+            assert!((a - b).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn init_is_reproducible_and_bounded_by_fan_in() {
+        let cfg = EncoderConfig::default();
+        let a = init_layers(9, &cfg, &mut ChaCha8Rng::seed_from_u64(1));
+        let b = init_layers(9, &cfg, &mut ChaCha8Rng::seed_from_u64(1));
+        assert_eq!(a, b);
+        assert_eq!(a.len(), 4);
+        assert!(a[1].weight.iter().all(|w| w.abs() <= 1.0 / 16.0));
+    }
+}

@@ -1,0 +1,329 @@
+//! The graph model artefact (SPEC §2 "graph model version"): encoder and embedding weights as
+//! safetensors plus metadata (config, seed, bounds, library fingerprint, losses, quality). Immutable.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use safetensors::tensor::TensorView;
+use safetensors::{Dtype, SafeTensors};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::encoder::{Activation, Dense, Encoder};
+use crate::library::{Library, SkillSpec};
+use crate::schema::{Bounds, Schema, TaskLayout};
+use crate::train::{CurvePoint, RunStats, TrainConfig};
+use crate::transh::{RelationIndex, Tables};
+use crate::GraphError;
+
+/// `format` of the model metadata; bumped when the layout changes.
+pub const MODEL_FORMAT: &str = "skillgraph-graph-model/1";
+/// Safetensors metadata key holding the JSON [`ModelMeta`].
+const META_KEY: &str = "skillgraph_model";
+/// Default α_high (paper §V-B): the score a skill needs to be selected outright.
+pub const ALPHA_HIGH: f64 = 0.95;
+
+/// How well a model fits its own library: each skill queried at its class centre.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Quality {
+    /// Skills whose class-centre query ranks them first with S ≥ α_high.
+    pub centres_first: usize,
+    pub skills: usize,
+    pub all_centres_first: bool,
+    /// Lowest class-centre score of a skill for itself.
+    pub min_centre_score: f64,
+}
+
+/// Everything about a model except its tensors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelMeta {
+    pub format: String,
+    /// Content-derived version id (`g` + first 12 hex digits of the SHA-256 of the tensors + fingerprint).
+    pub version: String,
+    pub library_fingerprint: String,
+    pub schema: Schema,
+    pub skills: Vec<SkillSpec>,
+    pub config: TrainConfig,
+    pub env_bounds: Bounds,
+    pub task_bounds: Bounds,
+    pub stats: RunStats,
+    pub quality: Quality,
+    pub curve: Vec<CurvePoint>,
+}
+
+/// What training hands over to build a model.
+pub struct ModelParts<'a> {
+    pub library: &'a Library,
+    pub config: TrainConfig,
+    pub env_layers: Vec<Dense>,
+    pub task_layers: Vec<Dense>,
+    pub tables: Tables,
+    pub env_bounds: Bounds,
+    pub task_bounds: Bounds,
+    pub curve: Vec<CurvePoint>,
+    pub stats: RunStats,
+}
+
+/// A trained, immutable skill graph, ready to answer queries.
+#[derive(Clone, Debug)]
+pub struct GraphModel {
+    meta: ModelMeta,
+    pub(crate) layout: TaskLayout,
+    pub(crate) env_encoder: Encoder,
+    pub(crate) task_encoder: Encoder,
+    tables: Tables,
+    pub(crate) env_index: RelationIndex,
+    pub(crate) task_index: RelationIndex,
+}
+
+fn tensor_names(prefix: &str, layers: usize) -> Vec<(String, String)> {
+    (1..=layers).map(|k| (format!("{prefix}.fc{k}.weight"), format!("{prefix}.fc{k}.bias"))).collect()
+}
+
+fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+impl GraphModel {
+    pub fn from_parts(parts: ModelParts<'_>) -> Result<GraphModel, GraphError> {
+        let resolved = parts.library.resolve()?;
+        let meta = ModelMeta {
+            format: MODEL_FORMAT.into(),
+            version: String::new(),
+            library_fingerprint: parts.library.fingerprint(),
+            schema: parts.library.schema.clone(),
+            skills: resolved.skills,
+            config: parts.config,
+            env_bounds: parts.env_bounds,
+            task_bounds: parts.task_bounds,
+            stats: parts.stats,
+            quality: Quality { centres_first: 0, skills: 0, all_centres_first: false, min_centre_score: 0.0 },
+            curve: parts.curve,
+        };
+        let mut model = GraphModel::assemble(meta, parts.env_layers, parts.task_layers, parts.tables);
+        model.meta.quality = model.measure_quality();
+        model.meta.version = model.content_version();
+        Ok(model)
+    }
+
+    fn assemble(meta: ModelMeta, env_layers: Vec<Dense>, task_layers: Vec<Dense>, tables: Tables) -> GraphModel {
+        let dim = meta.config.encoder.dim;
+        let act = meta.config.encoder.activation;
+        GraphModel {
+            layout: meta.schema.task_layout(),
+            env_encoder: Encoder::new(env_layers, act),
+            task_encoder: Encoder::new(task_layers, act),
+            env_index: RelationIndex::new(dim, &tables.skills, &tables.w_env, &tables.d_env),
+            task_index: RelationIndex::new(dim, &tables.skills, &tables.w_task, &tables.d_task),
+            tables,
+            meta,
+        }
+    }
+
+    pub fn meta(&self) -> &ModelMeta {
+        &self.meta
+    }
+
+    pub fn version(&self) -> &str {
+        &self.meta.version
+    }
+
+    pub fn quality(&self) -> &Quality {
+        &self.meta.quality
+    }
+
+    pub fn skills(&self) -> &[SkillSpec] {
+        &self.meta.skills
+    }
+
+    pub fn schema(&self) -> &Schema {
+        &self.meta.schema
+    }
+
+    pub fn n_skills(&self) -> usize {
+        self.meta.skills.len()
+    }
+
+    fn content_version(&self) -> String {
+        let mut h = Sha256::new();
+        h.update(self.meta.library_fingerprint.as_bytes());
+        for layer in self.env_encoder.layers().iter().chain(self.task_encoder.layers()) {
+            h.update(f32_bytes(&layer.weight));
+            h.update(f32_bytes(&layer.bias));
+        }
+        for t in [&self.tables.skills, &self.tables.w_env, &self.tables.d_env, &self.tables.w_task, &self.tables.d_task] {
+            h.update(f32_bytes(t));
+        }
+        format!("g{}", &hex::encode(h.finalize())[..12])
+    }
+
+    fn measure_quality(&self) -> Quality {
+        let centre = |r: &[(f64, f64)]| r.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect::<Vec<f64>>();
+        let mut first = 0;
+        let mut min_score = f64::INFINITY;
+        for (i, s) in self.meta.skills.iter().enumerate() {
+            let scores = self.score_raw(&centre(&s.env_ranges), s.family, &centre(&s.task_ranges));
+            let own = scores.total[i];
+            let best = scores.total.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(j, _)| j);
+            if best == Some(i) && own as f64 >= ALPHA_HIGH {
+                first += 1;
+            }
+            min_score = min_score.min(own as f64);
+        }
+        let skills = self.meta.skills.len();
+        Quality { centres_first: first, skills, all_centres_first: first == skills, min_centre_score: min_score }
+    }
+
+    /// Normalised encoder inputs of raw env features (schema order) and a family's task features.
+    pub(crate) fn encode_inputs(&self, env: &[f64], family: usize, task: &[f64]) -> (Vec<f32>, Vec<f32>) {
+        let b = &self.meta.env_bounds;
+        let env_in = env.iter().enumerate().map(|(j, &x)| b.normalise(j, x) as f32).collect();
+        let n_fam = self.layout.family_slots.len();
+        let mut task_in = vec![0.0f32; self.layout.input_dim()];
+        task_in[family] = 1.0;
+        for (j, &x) in task.iter().enumerate() {
+            let slot = self.layout.family_slots[family][j];
+            task_in[n_fam + slot] = self.meta.task_bounds.normalise(slot, x) as f32;
+        }
+        (env_in, task_in)
+    }
+
+    /// Scores of every skill for raw (un-normalised) features.
+    pub fn score_raw(&self, env: &[f64], family: usize, task: &[f64]) -> Scores {
+        let (e, t) = self.encode_inputs(env, family, task);
+        self.score_encoded(&self.env_encoder.forward(&e), &self.task_encoder.forward(&t))
+    }
+
+    /// Scores of every skill for encoded env / task heads: S_e, S_t and S = S_e·S_t.
+    pub fn score_encoded(&self, h_env: &[f32], h_task: &[f32]) -> Scores {
+        let n = self.n_skills();
+        let mut env = vec![0.0; n];
+        let mut task = vec![0.0; n];
+        self.env_index.score_all(h_env, &mut env);
+        self.task_index.score_all(h_task, &mut task);
+        let total = env.iter().zip(&task).map(|(a, b)| a * b).collect();
+        Scores { env, task, total }
+    }
+
+    /// Serialises tensors + metadata into one safetensors buffer.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, GraphError> {
+        let dim = self.meta.config.encoder.dim;
+        let n = self.n_skills();
+        let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+        for (prefix, enc) in [("env_encoder", &self.env_encoder), ("task_encoder", &self.task_encoder)] {
+            for (l, (wn, bn)) in enc.layers().iter().zip(tensor_names(prefix, enc.layers().len())) {
+                owned.push((wn, vec![l.out_dim, l.in_dim], f32_bytes(&l.weight)));
+                owned.push((bn, vec![l.out_dim], f32_bytes(&l.bias)));
+            }
+        }
+        let t = &self.tables;
+        for (name, v) in [("skills", &t.skills), ("w_env", &t.w_env), ("d_env", &t.d_env), ("w_task", &t.w_task), ("d_task", &t.d_task)] {
+            owned.push((name.to_string(), vec![n, dim], f32_bytes(v)));
+        }
+        let views = owned
+            .iter()
+            .map(|(name, shape, data)| Ok((name.clone(), TensorView::new(Dtype::F32, shape.clone(), data)?)))
+            .collect::<Result<Vec<_>, safetensors::SafeTensorError>>()
+            .map_err(|e| GraphError::Model(e.to_string()))?;
+        let meta = HashMap::from([(META_KEY.to_string(), serde_json::to_string(&self.meta)?)]);
+        safetensors::serialize(views, Some(meta)).map_err(|e| GraphError::Model(e.to_string()))
+    }
+
+    /// Parses a buffer written by [`GraphModel::to_bytes`].
+    pub fn from_bytes(bytes: &[u8]) -> Result<GraphModel, GraphError> {
+        let bad = |m: String| GraphError::Model(m);
+        let (_, header) = SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("not a safetensors model: {e}")))?;
+        let meta_json = header
+            .metadata()
+            .as_ref()
+            .and_then(|m| m.get(META_KEY))
+            .ok_or_else(|| bad(format!("safetensors file has no `{META_KEY}` metadata")))?;
+        let meta: ModelMeta = serde_json::from_str(meta_json).map_err(|e| bad(format!("bad model metadata: {e}")))?;
+        if meta.format != MODEL_FORMAT {
+            return Err(bad(format!("model format `{}` is not `{MODEL_FORMAT}`", meta.format)));
+        }
+        let st = SafeTensors::deserialize(bytes).map_err(|e| bad(e.to_string()))?;
+        let read = |name: &str, shape: &[usize]| -> Result<Vec<f32>, GraphError> {
+            let t = st.tensor(name).map_err(|_| bad(format!("tensor `{name}` missing")))?;
+            if t.dtype() != Dtype::F32 || t.shape() != shape {
+                return Err(bad(format!("tensor `{name}` is {:?} {:?}, expected F32 {shape:?}", t.dtype(), t.shape())));
+            }
+            Ok(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+        };
+        let layers = |prefix: &str, in_dim: usize| -> Result<Vec<Dense>, GraphError> {
+            let mut dims = vec![in_dim];
+            dims.extend(&meta.config.encoder.hidden);
+            dims.push(meta.config.encoder.dim);
+            dims.windows(2)
+                .zip(tensor_names(prefix, dims.len() - 1))
+                .map(|(w, (wn, bn))| {
+                    Ok(Dense {
+                        in_dim: w[0],
+                        out_dim: w[1],
+                        weight: read(&wn, &[w[1], w[0]])?,
+                        bias: read(&bn, &[w[1]])?,
+                    })
+                })
+                .collect()
+        };
+        let layout = meta.schema.task_layout();
+        let env_layers = layers("env_encoder", meta.schema.environment.len())?;
+        let task_layers = layers("task_encoder", layout.input_dim())?;
+        let shape = [meta.skills.len(), meta.config.encoder.dim];
+        let tables = Tables {
+            skills: read("skills", &shape)?,
+            w_env: read("w_env", &shape)?,
+            d_env: read("d_env", &shape)?,
+            w_task: read("w_task", &shape)?,
+            d_task: read("d_task", &shape)?,
+        };
+        Ok(GraphModel::assemble(meta, env_layers, task_layers, tables))
+    }
+
+    /// Writes `path` atomically (temporary file + rename).
+    pub fn save(&self, path: &Path) -> Result<(), GraphError> {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
+        let tmp = path.with_extension("safetensors.tmp");
+        std::fs::write(&tmp, self.to_bytes()?)?;
+        std::fs::rename(&tmp, path)?;
+        Ok(())
+    }
+
+    /// Loads a model and checks it was trained on `library` (same fingerprint).
+    pub fn load(path: &Path, library: &Library) -> Result<GraphModel, GraphError> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| GraphError::Model(format!("cannot read {}: {e}", path.display())))?;
+        let model = GraphModel::from_bytes(&bytes)?;
+        model.check_library(library)?;
+        Ok(model)
+    }
+
+    /// Fails unless the model was trained on exactly this library's schema, classes and skills.
+    pub fn check_library(&self, library: &Library) -> Result<(), GraphError> {
+        let fp = library.fingerprint();
+        if fp != self.meta.library_fingerprint {
+            return Err(GraphError::Model(format!(
+                "model {} was trained on library {} but the current library is {}; retrain the graph",
+                self.meta.version,
+                &self.meta.library_fingerprint[..12],
+                &fp[..12]
+            )));
+        }
+        Ok(())
+    }
+
+    /// The hidden activation the encoders use.
+    pub fn activation(&self) -> Activation {
+        self.env_encoder.activation()
+    }
+}
+
+/// Per-skill scores of one query.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scores {
+    pub env: Vec<f32>,
+    pub task: Vec<f32>,
+    pub total: Vec<f32>,
+}

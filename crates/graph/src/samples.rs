@@ -1,0 +1,484 @@
+//! The sample library (SPEC §3.3): entity samples drawn per class, normalisation bounds, positives,
+//! wrong-relation and entity-to-entity negatives, soft samples and their margin δ, per-step batches.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::library::Resolved;
+use crate::schema::{Bounds, Schema, TaskLayout};
+
+/// Samples drawn per class (SPEC §2, ref: 50).
+pub const DEFAULT_SAMPLE_COUNT: usize = 50;
+
+/// Row kinds of a step batch, in order; each kind holds `batch` rows.
+pub const KINDS: [&str; 8] =
+    ["env_pos", "task_pos", "env_soft", "task_soft", "env_wrong_rel", "task_wrong_rel", "env_e2e", "task_e2e"];
+
+/// All entity samples of a library with their normalised encoder inputs.
+#[derive(Clone, Debug)]
+pub struct SampleLibrary {
+    pub env_dim: usize,
+    pub task_dim: usize,
+    pub n_skills: usize,
+    /// Normalised env encoder inputs, `n_env × env_dim` row-major.
+    pub env_input: Vec<f32>,
+    /// Normalised task encoder inputs (family one-hot ⊕ union slots), `n_task × task_dim`.
+    pub task_input: Vec<f32>,
+    pub env_class: Vec<usize>,
+    pub task_class: Vec<usize>,
+    pub task_family: Vec<usize>,
+    pub env_bounds: Bounds,
+    pub task_bounds: Bounds,
+    env_margin_weights: Vec<f64>,
+    /// Per union slot: the margin weight of each family (None = absent from that family).
+    slot_weights: Vec<Vec<Option<f64>>>,
+    family_margin_weight: f64,
+    /// Normalised env / task features used by δ (task: union slots, absent = 0).
+    env_norm: Vec<Vec<f64>>,
+    task_norm: Vec<Vec<f64>>,
+    /// Positive (sample, skill) pairs.
+    pub env_pos: Vec<(u32, u32)>,
+    pub task_pos: Vec<(u32, u32)>,
+    /// Per class: the samples outside it (candidates for soft samples).
+    env_outside: Vec<Vec<u32>>,
+    task_outside: Vec<Vec<u32>>,
+    skill_env_class: Vec<usize>,
+    skill_task_class: Vec<usize>,
+    /// Entity-to-entity negatives: for each ordered pair of distinct samples, the skills whose
+    /// hyperplane `w` and translation `d` are used, fixed when the set is built (ref).
+    env_pair_rel: Vec<(u32, u32)>,
+    task_pair_rel: Vec<(u32, u32)>,
+}
+
+/// One training step's rows. Entity rows index `[env_used | task_used | skills]`; relation rows
+/// index `[env relations (n_skills) | task relations (n_skills)]`.
+#[derive(Clone, Debug, Default)]
+pub struct StepBatch {
+    pub batch: usize,
+    pub env_used: Vec<u32>,
+    pub task_used: Vec<u32>,
+    pub head: Vec<u32>,
+    pub tail: Vec<u32>,
+    pub rel_w: Vec<u32>,
+    pub rel_d: Vec<u32>,
+    /// δ of each soft row (env soft then task soft), `2 × batch`.
+    pub soft_margin: Vec<f32>,
+}
+
+impl StepBatch {
+    /// Distinct entity samples encoded in this step.
+    pub fn distinct_entities(&self) -> usize {
+        self.env_used.len() + self.task_used.len()
+    }
+}
+
+fn draw(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64)) -> f64 {
+    if hi > lo {
+        rng.random_range(lo..=hi)
+    } else {
+        lo
+    }
+}
+
+/// Index of ordered pair `p` of distinct items among `n`: `(i, j)` with `i ≠ j`.
+fn pair(p: usize, n: usize) -> (usize, usize) {
+    let (i, r) = (p / (n - 1), p % (n - 1));
+    (i, if r >= i { r + 1 } else { r })
+}
+
+/// Tracks which samples a step uses and their row in the encoded block.
+struct Used {
+    slot: Vec<u32>,
+    list: Vec<u32>,
+}
+
+impl Used {
+    fn new(n: usize) -> Used {
+        Used { slot: vec![u32::MAX; n], list: Vec::new() }
+    }
+
+    fn row(&mut self, sample: u32) -> u32 {
+        let s = &mut self.slot[sample as usize];
+        if *s == u32::MAX {
+            *s = self.list.len() as u32;
+            self.list.push(sample);
+        }
+        *s
+    }
+
+    fn finish(self) -> Vec<u32> {
+        self.list
+    }
+}
+
+impl SampleLibrary {
+    /// Draws `sample_count` samples per class uniformly within the class ranges (seeded).
+    pub fn build(schema: &Schema, resolved: &Resolved, sample_count: usize, rng: &mut ChaCha8Rng) -> SampleLibrary {
+        let layout: TaskLayout = schema.task_layout();
+        let n_fam = schema.families.len();
+        let env_dim = schema.environment.len();
+        let n_slots = layout.slots.len();
+
+        let mut env_raw = Vec::new();
+        let mut env_class = Vec::new();
+        for (c, ranges) in resolved.env_classes.iter().enumerate() {
+            for _ in 0..sample_count {
+                env_raw.push(ranges.iter().map(|&r| draw(rng, r)).collect::<Vec<f64>>());
+                env_class.push(c);
+            }
+        }
+        let mut task_raw = Vec::new();
+        let mut task_present = Vec::new();
+        let mut task_class = Vec::new();
+        let mut task_family = Vec::new();
+        for (c, (fam, ranges)) in resolved.task_classes.iter().enumerate() {
+            for _ in 0..sample_count {
+                let mut row = vec![0.0; n_slots];
+                let mut present = vec![false; n_slots];
+                for (j, &r) in ranges.iter().enumerate() {
+                    let slot = layout.family_slots[*fam][j];
+                    row[slot] = draw(rng, r);
+                    present[slot] = true;
+                }
+                task_raw.push(row);
+                task_present.push(present);
+                task_class.push(c);
+                task_family.push(*fam);
+            }
+        }
+        let env_bounds = Bounds::fit(env_dim, env_raw.iter().map(|r| (r.clone(), vec![true; env_dim])));
+        let task_bounds = Bounds::fit(n_slots, task_raw.iter().cloned().zip(task_present.iter().cloned()));
+        let env_norm: Vec<Vec<f64>> =
+            env_raw.iter().map(|r| r.iter().enumerate().map(|(j, &x)| env_bounds.normalise(j, x)).collect()).collect();
+        let task_norm: Vec<Vec<f64>> = task_raw
+            .iter()
+            .zip(&task_present)
+            .map(|(r, p)| {
+                (0..n_slots).map(|j| if p[j] { task_bounds.normalise(j, r[j]) } else { 0.0 }).collect()
+            })
+            .collect();
+        let env_input = env_norm.iter().flatten().map(|&x| x as f32).collect();
+        let task_input = task_norm
+            .iter()
+            .zip(&task_family)
+            .flat_map(|(r, &f)| {
+                (0..n_fam).map(move |k| if k == f { 1.0 } else { 0.0 }).chain(r.iter().map(|&x| x as f32))
+            })
+            .collect();
+
+        let slot_weights = (0..n_slots)
+            .map(|slot| {
+                (0..n_fam)
+                    .map(|f| {
+                        layout.family_slots[f]
+                            .iter()
+                            .position(|&s| s == slot)
+                            .map(|j| schema.families[f].features[j].margin_weight)
+                    })
+                    .collect()
+            })
+            .collect();
+
+        let skill_env_class: Vec<usize> = resolved.skills.iter().map(|s| s.env_class).collect();
+        let skill_task_class: Vec<usize> = resolved.skills.iter().map(|s| s.task_class).collect();
+        let positives = |class_of: &[usize], skill_class: &[usize]| -> Vec<(u32, u32)> {
+            let mut out = Vec::new();
+            for (s, &c) in skill_class.iter().enumerate() {
+                for (e, &ec) in class_of.iter().enumerate() {
+                    if ec == c {
+                        out.push((e as u32, s as u32));
+                    }
+                }
+            }
+            out
+        };
+        let outside = |class_of: &[usize], n_classes: usize| -> Vec<Vec<u32>> {
+            (0..n_classes)
+                .map(|c| (0..class_of.len()).filter(|&e| class_of[e] != c).map(|e| e as u32).collect())
+                .collect()
+        };
+        let n_skills = resolved.skills.len();
+        let mut pair_rel = |n: usize| -> Vec<(u32, u32)> {
+            let pairs = if n > 1 { n * (n - 1) } else { 0 };
+            (0..pairs)
+                .map(|_| (rng.random_range(0..n_skills) as u32, rng.random_range(0..n_skills) as u32))
+                .collect()
+        };
+        let env_pair_rel = pair_rel(env_raw.len());
+        let task_pair_rel = pair_rel(task_raw.len());
+
+        SampleLibrary {
+            env_dim,
+            task_dim: layout.input_dim(),
+            n_skills,
+            env_input,
+            task_input,
+            env_pos: positives(&env_class, &skill_env_class),
+            task_pos: positives(&task_class, &skill_task_class),
+            env_outside: outside(&env_class, resolved.env_classes.len()),
+            task_outside: outside(&task_class, resolved.task_classes.len()),
+            env_class,
+            task_class,
+            task_family,
+            env_bounds,
+            task_bounds,
+            env_margin_weights: schema.environment.iter().map(|f| f.margin_weight).collect(),
+            slot_weights,
+            family_margin_weight: schema.family_margin_weight,
+            env_norm,
+            task_norm,
+            skill_env_class,
+            skill_task_class,
+            env_pair_rel,
+            task_pair_rel,
+        }
+    }
+
+    pub fn n_env(&self) -> usize {
+        self.env_class.len()
+    }
+
+    pub fn n_task(&self) -> usize {
+        self.task_class.len()
+    }
+
+    /// Environment margin δ(e, e') = Σ k_j |p_j − p'_j| / Σ k_j on normalised features (SPEC §3.3).
+    pub fn env_margin(&self, a: usize, b: usize) -> f64 {
+        weighted_distance(&self.env_norm[a], &self.env_norm[b], &self.env_margin_weights)
+    }
+
+    /// Task margin δ(t, t'): within a family Σ k_j|Δp_j| / (k_family + Σ k_j) (the reference's
+    /// weights); across families the mismatch adds k_family and every feature only one family has
+    /// counts as maximally different, so unrelated families are a full margin apart.
+    pub fn task_margin(&self, a: usize, b: usize) -> f64 {
+        let (fa, fb) = (self.task_family[a], self.task_family[b]);
+        let mut num = if fa == fb { 0.0 } else { self.family_margin_weight };
+        let mut den = self.family_margin_weight;
+        for (slot, weights) in self.slot_weights.iter().enumerate() {
+            match (weights[fa], weights[fb]) {
+                (Some(ka), Some(kb)) => {
+                    let k = ka.max(kb);
+                    num += k * (self.task_norm[a][slot] - self.task_norm[b][slot]).abs();
+                    den += k;
+                }
+                (Some(k), None) | (None, Some(k)) => {
+                    num += k;
+                    den += k;
+                }
+                (None, None) => {}
+            }
+        }
+        if den > 0.0 {
+            (num / den).min(1.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// Draws one step's rows: `batch` of each of the eight [`KINDS`]; soft samples (and so their
+    /// margins) are redrawn at every call.
+    pub fn step_batch(&self, batch: usize, rng: &mut ChaCha8Rng) -> StepBatch {
+        let n = self.n_skills as u32;
+        let mut env = Used::new(self.n_env());
+        let mut task = Used::new(self.n_task());
+        // Entity rows are finalised once the used sets are known: encode as tagged ids first.
+        #[derive(Clone, Copy)]
+        enum Ent {
+            Env(u32),
+            Task(u32),
+            Skill(u32),
+        }
+        let rows = 8 * batch;
+        let mut head = Vec::with_capacity(rows);
+        let mut tail = Vec::with_capacity(rows);
+        let mut rel_w = Vec::with_capacity(rows);
+        let mut rel_d = Vec::with_capacity(rows);
+        let mut soft_margin = Vec::with_capacity(2 * batch);
+
+        let env_pos: Vec<(u32, u32)> =
+            (0..batch).map(|_| self.env_pos[rng.random_range(0..self.env_pos.len())]).collect();
+        let task_pos: Vec<(u32, u32)> =
+            (0..batch).map(|_| self.task_pos[rng.random_range(0..self.task_pos.len())]).collect();
+        let mut push = |h: Ent, w: u32, d: u32, t: Ent, env: &mut Used, task: &mut Used| {
+            let mut id = |e: Ent| match e {
+                Ent::Env(i) => (0u8, env.row(i)),
+                Ent::Task(i) => (1u8, task.row(i)),
+                Ent::Skill(i) => (2u8, i),
+            };
+            head.push(id(h));
+            tail.push(id(t));
+            rel_w.push(w);
+            rel_d.push(d);
+        };
+        for &(e, s) in &env_pos {
+            push(Ent::Env(e), s, s, Ent::Skill(s), &mut env, &mut task);
+        }
+        for &(t, s) in &task_pos {
+            push(Ent::Task(t), n + s, n + s, Ent::Skill(s), &mut env, &mut task);
+        }
+        for &(e, s) in &env_pos {
+            let others = &self.env_outside[self.skill_env_class[s as usize]];
+            // A library with a single class has no outside samples: the soft row degenerates to the
+            // positive itself with δ = 0, which the ranking term ignores.
+            let e2 = if others.is_empty() { e } else { others[rng.random_range(0..others.len())] };
+            soft_margin.push(self.env_margin(e as usize, e2 as usize) as f32);
+            push(Ent::Env(e2), s, s, Ent::Skill(s), &mut env, &mut task);
+        }
+        for &(t, s) in &task_pos {
+            let others = &self.task_outside[self.skill_task_class[s as usize]];
+            let t2 = if others.is_empty() { t } else { others[rng.random_range(0..others.len())] };
+            soft_margin.push(self.task_margin(t as usize, t2 as usize) as f32);
+            push(Ent::Task(t2), n + s, n + s, Ent::Skill(s), &mut env, &mut task);
+        }
+        for &(e, s) in &env_pos {
+            push(Ent::Env(e), n + s, n + s, Ent::Skill(s), &mut env, &mut task);
+        }
+        for &(t, s) in &task_pos {
+            push(Ent::Task(t), s, s, Ent::Skill(s), &mut env, &mut task);
+        }
+        for _ in 0..batch {
+            let p = rng.random_range(0..self.env_pair_rel.len());
+            let (i, j) = pair(p, self.n_env());
+            let (ws, ds) = self.env_pair_rel[p];
+            push(Ent::Env(i as u32), ws, ds, Ent::Env(j as u32), &mut env, &mut task);
+        }
+        for _ in 0..batch {
+            let p = rng.random_range(0..self.task_pair_rel.len());
+            let (i, j) = pair(p, self.n_task());
+            let (ws, ds) = self.task_pair_rel[p];
+            push(Ent::Task(i as u32), n + ws, n + ds, Ent::Task(j as u32), &mut env, &mut task);
+        }
+        let env_used = env.finish();
+        let task_used = task.finish();
+        let (ne, nt) = (env_used.len() as u32, task_used.len() as u32);
+        let place = |(kind, i): (u8, u32)| match kind {
+            0 => i,
+            1 => ne + i,
+            _ => ne + nt + i,
+        };
+        StepBatch {
+            batch,
+            head: head.into_iter().map(place).collect(),
+            tail: tail.into_iter().map(place).collect(),
+            env_used,
+            task_used,
+            rel_w,
+            rel_d,
+            soft_margin,
+        }
+    }
+}
+
+fn weighted_distance(a: &[f64], b: &[f64], k: &[f64]) -> f64 {
+    let den: f64 = k.iter().sum();
+    if den <= 0.0 {
+        return 0.0;
+    }
+    a.iter().zip(b).zip(k).map(|((x, y), w)| w * (x - y).abs()).sum::<f64>() / den
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::library::tests::shipped;
+    use rand::SeedableRng;
+
+    fn paper_samples(count: usize) -> SampleLibrary {
+        let lib = shipped();
+        SampleLibrary::build(&lib.schema, &lib.resolve().unwrap(), count, &mut ChaCha8Rng::seed_from_u64(7))
+    }
+
+    #[test]
+    fn sample_counts_per_kind_follow_the_library() {
+        let s = paper_samples(50);
+        assert_eq!(s.n_env(), 2 * 50);
+        assert_eq!(s.n_task(), 16 * 50);
+        // each env class is shared by 16 skills; each task class by 2 skills
+        assert_eq!(s.env_pos.len(), 32 * 50);
+        assert_eq!(s.task_pos.len(), 32 * 50);
+        assert_eq!(s.env_pair_rel.len(), 100 * 99);
+        assert_eq!(s.task_pair_rel.len(), 800 * 799);
+        assert_eq!(s.env_dim, 2);
+        assert_eq!(s.task_dim, 9);
+        let b = s.step_batch(64, &mut ChaCha8Rng::seed_from_u64(1));
+        assert_eq!(b.head.len(), 8 * 64);
+        assert_eq!(b.soft_margin.len(), 2 * 64);
+        assert!(b.distinct_entities() <= 900);
+    }
+
+    #[test]
+    fn samples_stay_inside_their_class_ranges() {
+        let lib = shipped();
+        let resolved = lib.resolve().unwrap();
+        let s = paper_samples(20);
+        for (i, &c) in s.task_class.iter().enumerate() {
+            let (fam, ranges) = &resolved.task_classes[c];
+            let slots = &lib.schema.task_layout().family_slots[*fam];
+            for (j, &(lo, hi)) in ranges.iter().enumerate() {
+                let x = s.task_norm[i][slots[j]];
+                let (a, b) = (s.task_bounds.normalise(slots[j], lo), s.task_bounds.normalise(slots[j], hi));
+                assert!(x >= a - 1e-9 && x <= b + 1e-9);
+            }
+        }
+        assert!(s.env_input.iter().all(|&x| (0.0..=1.0).contains(&x)));
+    }
+
+    #[test]
+    fn env_margin_weights_boundary_095_and_length_005() {
+        let s = paper_samples(5);
+        // samples 0..5 are the fixed class, 5..10 periodic
+        let (a, b) = (0, 5);
+        let expected = 0.95 * (s.env_norm[a][0] - s.env_norm[b][0]).abs() / 1.0
+            + 0.05 * (s.env_norm[a][1] - s.env_norm[b][1]).abs();
+        assert!((s.env_margin(a, b) - expected).abs() < 1e-12);
+        assert!(s.env_margin(a, b) > 0.94);
+    }
+
+    #[test]
+    fn task_margin_matches_the_reference_weights_within_a_family() {
+        let s = paper_samples(5);
+        // floc_1 (d_ref 0.4, r_perc 2) vs floc_4 (d_ref 0.8, r_perc 3): slots d_ref = 2, r_perc = 3
+        let (a, b) = (0, 3 * 5);
+        let dd = (s.task_norm[a][2] - s.task_norm[b][2]).abs();
+        let dr = (s.task_norm[a][3] - s.task_norm[b][3]).abs();
+        let expected = (5.0 * dd + 3.0 * dr) / 23.0;
+        assert!((s.task_margin(a, b) - expected).abs() < 1e-12);
+        assert_eq!(s.task_margin(a, a), 0.0);
+        // across families every feature differs: a full margin
+        assert!((s.task_margin(0, 8 * 5) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn soft_samples_come_from_outside_the_positive_class() {
+        let s = paper_samples(10);
+        let b = s.step_batch(200, &mut ChaCha8Rng::seed_from_u64(3));
+        let ne = b.env_used.len() as u32;
+        let task_soft_rows = 3 * 200..4 * 200;
+        for r in task_soft_rows {
+            let sample = b.task_used[(b.head[r] - ne) as usize] as usize;
+            let skill = (b.tail[r] - ne - b.task_used.len() as u32) as usize;
+            assert_ne!(s.task_class[sample], s.skill_task_class[skill]);
+        }
+        assert!(b.soft_margin.iter().all(|&m| m > 0.0 && m <= 1.0));
+    }
+
+    #[test]
+    fn batches_are_reproducible_by_seed() {
+        let s = paper_samples(10);
+        let a = s.step_batch(32, &mut ChaCha8Rng::seed_from_u64(9));
+        let b = s.step_batch(32, &mut ChaCha8Rng::seed_from_u64(9));
+        assert_eq!(a.head, b.head);
+        assert_eq!(a.soft_margin, b.soft_margin);
+    }
+
+    #[test]
+    fn ordered_pairs_skip_the_diagonal() {
+        let n = 4;
+        let pairs: Vec<_> = (0..n * (n - 1)).map(|p| pair(p, n)).collect();
+        assert!(pairs.iter().all(|(i, j)| i != j));
+        let mut sorted = pairs.clone();
+        sorted.sort();
+        sorted.dedup();
+        assert_eq!(sorted.len(), 12);
+    }
+}
