@@ -1,0 +1,546 @@
+//! One simulator instance's configuration: every constant of SIM_MARL.md §7.2 / §7.8.2 / §7.10
+//! as a named field, and the parse from environment + task feature vectors (§7.12).
+
+use std::fmt;
+
+/// What went wrong when building a simulator: the message names the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A family the simulator cannot run (SPEC §6: "a job for another family fails").
+    #[error("unknown task family `{0}`: the simulator runs `flocking` and `adversarial`")]
+    UnknownFamily(String),
+    /// A feature vector of the wrong length.
+    #[error("{field}: expected {expected} numbers ({names}), got {got}")]
+    WrongLength {
+        field: &'static str,
+        expected: usize,
+        names: &'static str,
+        got: usize,
+    },
+    /// A value that is NaN, infinite or out of its range.
+    #[error("{field}: {message}")]
+    Invalid {
+        field: &'static str,
+        message: String,
+    },
+}
+
+fn invalid(field: &'static str, message: impl Into<String>) -> SimError {
+    SimError::Invalid {
+        field,
+        message: message.into(),
+    }
+}
+
+/// Arena boundary (env feature `boundary`: 0 = periodic, 1 = fixed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Boundary {
+    /// Torus of side L: minimum-image deltas, positions wrap (§7.4).
+    Periodic,
+    /// Spring walls at ±L/2 (§7.3 step 3).
+    Fixed,
+}
+
+impl Boundary {
+    /// Parses the env feature value (0 or 1; values within 1e-6 of those are accepted).
+    pub fn from_feature(value: f64) -> Result<Self, SimError> {
+        if !value.is_finite() {
+            return Err(invalid(
+                "env.boundary",
+                format!("must be 0 (periodic) or 1 (fixed), got {value}"),
+            ));
+        }
+        if value.abs() < 1e-6 {
+            Ok(Boundary::Periodic)
+        } else if (value - 1.0).abs() < 1e-6 {
+            Ok(Boundary::Fixed)
+        } else {
+            Err(invalid(
+                "env.boundary",
+                format!("must be 0 (periodic) or 1 (fixed), got {value}"),
+            ))
+        }
+    }
+
+    /// Parses `periodic` / `fixed` (or `0` / `1`).
+    pub fn parse(text: &str) -> Result<Self, SimError> {
+        match text.trim().to_ascii_lowercase().as_str() {
+            "periodic" => Ok(Boundary::Periodic),
+            "fixed" => Ok(Boundary::Fixed),
+            other => match other.parse::<f64>() {
+                Ok(v) => Boundary::from_feature(v),
+                Err(_) => Err(invalid(
+                    "env.boundary",
+                    format!("expected `periodic`, `fixed`, 0 or 1, got `{text}`"),
+                )),
+            },
+        }
+    }
+
+    /// The feature value: 0 periodic, 1 fixed.
+    pub fn feature(self) -> f64 {
+        match self {
+            Boundary::Periodic => 0.0,
+            Boundary::Fixed => 1.0,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Boundary::Periodic => "periodic",
+            Boundary::Fixed => "fixed",
+        }
+    }
+}
+
+impl fmt::Display for Boundary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The task families the simulator can run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Family {
+    Flocking,
+    Adversarial,
+}
+
+impl Family {
+    /// Parses a family name; anything else is [`SimError::UnknownFamily`].
+    pub fn parse(name: &str) -> Result<Self, SimError> {
+        match name.trim() {
+            "flocking" => Ok(Family::Flocking),
+            "adversarial" => Ok(Family::Adversarial),
+            other => Err(SimError::UnknownFamily(other.to_string())),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Flocking => "flocking",
+            Family::Adversarial => "adversarial",
+        }
+    }
+
+    /// The task feature names in paper vector order (SPEC §2).
+    pub fn feature_names(self) -> &'static [&'static str] {
+        match self {
+            Family::Flocking => &["v_max", "v_min", "d_ref", "r_perc"],
+            Family::Adversarial => &["v_max", "v_min", "delta_h", "n_o", "r_atta"],
+        }
+    }
+}
+
+impl fmt::Display for Family {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How the velocity limit v_max is applied (§7.3 step 7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VelocityClip {
+    /// Each component clipped to [−v_max, v_max] (ref; ‖v‖ can reach √2·v_max). Default.
+    Component,
+    /// ‖v‖ scaled down to v_max (paper).
+    Norm,
+}
+
+/// Flocking task parameters and constants (§7.6, §7.10).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FlockingParams {
+    /// Reference neighbour distance d_ref, m (task feature; paper 0.4–0.7, ref 0.6).
+    pub d_ref: f64,
+    /// Number of leaders, the first rows (§7.6 Default 1; 0 = the ref training config).
+    pub n_leaders: usize,
+    /// Leader speed, m/s (ref `leader_v` 0.3).
+    pub leader_speed: f64,
+    /// Fixed arena: leader waypoints; `None` = the demo path of §7.11 scaled into the arena.
+    pub leader_path: Option<Vec<[f64; 2]>>,
+    /// Fixed arena: the leader path is a closed loop (Default) or stops at its last point (ref).
+    pub leader_path_closed: bool,
+    /// Repulsion gain k_repl (paper = ref 15).
+    pub k_repl: f64,
+    /// Attraction gain k_attr (ref 6; paper 1–2.5).
+    pub k_attr: f64,
+    /// Alignment gain k_alig (paper = ref 2).
+    pub k_alig: f64,
+    /// Reward dead-band around d_ref, m (ref 0.05; 0 = the paper's form).
+    pub dead_band: f64,
+}
+
+impl FlockingParams {
+    pub fn new(d_ref: f64) -> Self {
+        Self {
+            d_ref,
+            n_leaders: 1,
+            leader_speed: 0.3,
+            leader_path: None,
+            leader_path_closed: true,
+            k_repl: 15.0,
+            k_attr: 6.0,
+            k_alig: 2.0,
+            dead_band: 0.05,
+        }
+    }
+}
+
+/// The red team's scripted policy f = k_p (p_c − p) + k_v (v_c − v) (§7.9).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RedPolicy {
+    /// Position gain k_p (paper 1).
+    pub k_p: f64,
+    /// Velocity gain k_v (paper 2).
+    pub k_v: f64,
+    /// The target point lies this far behind the nearest green agent, m (ref 0.2; paper 0).
+    pub offset: f64,
+    /// Optional per-component force clip (ref: none).
+    pub clip: Option<f64>,
+}
+
+impl Default for RedPolicy {
+    fn default() -> Self {
+        Self {
+            k_p: 1.0,
+            k_v: 2.0,
+            offset: 0.2,
+            clip: None,
+        }
+    }
+}
+
+/// Adversarial task parameters and constants (§7.8).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AdversarialParams {
+    /// Red agents (the green count is [`SimConfig::n_agents`]); paper 50 v 50.
+    pub n_red: usize,
+    /// Damage per attacker per step Δh (task feature; paper = ref 1).
+    pub delta_h: f64,
+    /// Maximum simultaneous attackers n_o (task feature; paper 3, ref 2).
+    pub n_o: usize,
+    /// Attack radius r_atta, m (task feature; paper 0.3, ref 0.4).
+    pub r_atta: f64,
+    /// Maximum health hp_max (paper = ref 80).
+    pub hp_max: f64,
+    /// Attack cone factor k_I = k_II (paper = ref 0.4).
+    pub k_ang: f64,
+    /// Kill / death reward k_surv (paper = ref 5).
+    pub k_surv: f64,
+    /// Reward per credited attack k_situ (paper = ref 1).
+    pub k_situ: f64,
+    /// Regeneration per step without attackers, as a fraction of Δh (paper 0.1·Δh).
+    pub regen_fraction: f64,
+    /// Red's scripted policy.
+    pub red: RedPolicy,
+}
+
+impl AdversarialParams {
+    pub fn new(delta_h: f64, n_o: usize, r_atta: f64) -> Self {
+        Self {
+            n_red: 50,
+            delta_h,
+            n_o,
+            r_atta,
+            hp_max: 80.0,
+            k_ang: 0.4,
+            k_surv: 5.0,
+            k_situ: 1.0,
+            regen_fraction: 0.1,
+            red: RedPolicy::default(),
+        }
+    }
+}
+
+/// The scenario and its family-specific parameters.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "family", rename_all = "lowercase")]
+pub enum Task {
+    Flocking(FlockingParams),
+    Adversarial(AdversarialParams),
+}
+
+/// Everything one simulator instance needs. Defaults follow SIM_MARL.md's **Default** column;
+/// every field is public and may be overridden before [`crate::Env::new`] (which validates).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SimConfig {
+    /// Arena boundary (env feature 1).
+    pub boundary: Boundary,
+    /// Arena side L, m (env feature 2); the arena is [−L/2, L/2]².
+    pub length: f64,
+    /// Time step, s (ref 0.1; one physics frame per env step).
+    pub dt: f64,
+    /// Agent mass, kg (paper = ref 1).
+    pub mass: f64,
+    /// Agent disc radius r_a, m (ref 0.035 flocking, 0.04 adversarial).
+    pub radius: f64,
+    /// Agents: flocking N, or the green team in adversarial (paper 50).
+    pub n_agents: usize,
+    /// Velocity limit, m/s (task feature).
+    pub v_max: f64,
+    /// Minimum speed, m/s (task feature; 0 = no-op).
+    pub v_min: f64,
+    /// How v_max is applied (Default per component, as the ref).
+    pub velocity_clip: VelocityClip,
+    /// Action → force gain, N (ref `sensitivity` 1).
+    pub force_gain: f64,
+    /// Agent–agent contact stiffness k_ball, N/m (ref 30).
+    pub k_ball: f64,
+    /// Wall stiffness k_wall, N/m (ref 100).
+    pub k_wall: f64,
+    /// Wall damping c_wall, N·s/m (ref 5).
+    pub c_wall: f64,
+    /// Perception radius r_perc, m (flocking task feature; adversarial default 3, paper).
+    pub r_perc: f64,
+    /// Topological limit n_h (paper 6; adversarial n_h/2 teammates + n_h/2 enemies).
+    pub n_h: usize,
+    /// Episode length in steps (paper 200).
+    pub episode_len: u32,
+    /// Reproduce the reference's quirks where they are cheap (§7.8.2 absolute regeneration 0.1,
+    /// §7.8.4 one-sided rewards). Default off.
+    pub ref_compat: bool,
+    /// The scenario.
+    pub task: Task,
+}
+
+/// Largest supported topological limit n_h (the neighbour slots are fixed-size arrays).
+pub const MAX_NEIGHBOURS: usize = 16;
+
+impl SimConfig {
+    /// A flocking configuration with the defaults of §7.2 / §7.10.
+    pub fn flocking(
+        boundary: Boundary,
+        length: f64,
+        v_max: f64,
+        v_min: f64,
+        d_ref: f64,
+        r_perc: f64,
+    ) -> Self {
+        Self {
+            boundary,
+            length,
+            dt: 0.1,
+            mass: 1.0,
+            radius: 0.035,
+            n_agents: 50,
+            v_max,
+            v_min,
+            velocity_clip: VelocityClip::Component,
+            force_gain: 1.0,
+            k_ball: 30.0,
+            k_wall: 100.0,
+            c_wall: 5.0,
+            r_perc,
+            n_h: 6,
+            episode_len: 200,
+            ref_compat: false,
+            task: Task::Flocking(FlockingParams::new(d_ref)),
+        }
+    }
+
+    /// An adversarial configuration with the defaults of §7.2 / §7.8 (r_perc 3, paper).
+    pub fn adversarial(
+        boundary: Boundary,
+        length: f64,
+        v_max: f64,
+        v_min: f64,
+        delta_h: f64,
+        n_o: usize,
+        r_atta: f64,
+    ) -> Self {
+        Self {
+            radius: 0.04,
+            r_perc: 3.0,
+            task: Task::Adversarial(AdversarialParams::new(delta_h, n_o, r_atta)),
+            ..Self::flocking(boundary, length, v_max, v_min, 0.6, 3.0)
+        }
+    }
+
+    /// Builds a configuration from an environment feature vector `(boundary, L)` and a task
+    /// vector of `family` (§7.12): flocking `(v_max, v_min, d_ref, r_perc)`, adversarial
+    /// `(v_max, v_min, Δh, n_o, r_atta)`; `n_o` is rounded to the nearest integer ≥ 1.
+    pub fn from_features(env: &[f64], family: &str, task: &[f64]) -> Result<Self, SimError> {
+        let family = Family::parse(family)?;
+        if env.len() != 2 {
+            return Err(SimError::WrongLength {
+                field: "env",
+                expected: 2,
+                names: "boundary, L",
+                got: env.len(),
+            });
+        }
+        let names = family.feature_names();
+        if task.len() != names.len() {
+            let names = match family {
+                Family::Flocking => "v_max, v_min, d_ref, r_perc",
+                Family::Adversarial => "v_max, v_min, delta_h, n_o, r_atta",
+            };
+            return Err(SimError::WrongLength {
+                field: "task",
+                expected: family.feature_names().len(),
+                names,
+                got: task.len(),
+            });
+        }
+        let boundary = Boundary::from_feature(env[0])?;
+        let length = env[1];
+        for (name, value) in names.iter().zip(task) {
+            if !value.is_finite() {
+                return Err(SimError::Invalid {
+                    field: "task",
+                    message: format!("{name} must be finite, got {value}"),
+                });
+            }
+        }
+        let cfg = match family {
+            Family::Flocking => {
+                SimConfig::flocking(boundary, length, task[0], task[1], task[2], task[3])
+            }
+            Family::Adversarial => {
+                let n_o = task[3].round().max(1.0) as usize;
+                SimConfig::adversarial(boundary, length, task[0], task[1], task[2], n_o, task[4])
+            }
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The scenario family.
+    pub fn family(&self) -> Family {
+        match self.task {
+            Task::Flocking(_) => Family::Flocking,
+            Task::Adversarial(_) => Family::Adversarial,
+        }
+    }
+
+    /// Half the arena side h = L/2.
+    pub fn half(&self) -> f64 {
+        0.5 * self.length
+    }
+
+    /// Total rows: flocking N; adversarial green + red.
+    pub fn total_agents(&self) -> usize {
+        match &self.task {
+            Task::Flocking(_) => self.n_agents,
+            Task::Adversarial(a) => self.n_agents + a.n_red,
+        }
+    }
+
+    /// Observation length: 4·(1 + n_h) (28 for both paper families, §7.7).
+    pub fn obs_dim(&self) -> usize {
+        4 * (1 + self.n_h)
+    }
+
+    /// Checks every field; [`crate::Env::new`] calls this.
+    pub fn validate(&self) -> Result<(), SimError> {
+        fn positive(field: &'static str, v: f64) -> Result<(), SimError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(
+                    field,
+                    format!("must be a finite number > 0, got {v}"),
+                ))
+            }
+        }
+        fn non_negative(field: &'static str, v: f64) -> Result<(), SimError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(
+                    field,
+                    format!("must be a finite number ≥ 0, got {v}"),
+                ))
+            }
+        }
+        positive("env.length", self.length)?;
+        positive("dt", self.dt)?;
+        positive("mass", self.mass)?;
+        non_negative("radius", self.radius)?;
+        positive("task.v_max", self.v_max)?;
+        non_negative("task.v_min", self.v_min)?;
+        if self.v_min > self.v_max {
+            return Err(invalid(
+                "task.v_min",
+                format!("must not exceed v_max = {}, got {}", self.v_max, self.v_min),
+            ));
+        }
+        non_negative("force_gain", self.force_gain)?;
+        non_negative("k_ball", self.k_ball)?;
+        non_negative("k_wall", self.k_wall)?;
+        non_negative("c_wall", self.c_wall)?;
+        positive("task.r_perc", self.r_perc)?;
+        if self.n_agents == 0 {
+            return Err(invalid("n_agents", "must be at least 1"));
+        }
+        if self.n_h == 0 || self.n_h > MAX_NEIGHBOURS {
+            return Err(invalid(
+                "n_h",
+                format!("must be in 1..={MAX_NEIGHBOURS}, got {}", self.n_h),
+            ));
+        }
+        if self.episode_len == 0 {
+            return Err(invalid("episode_len", "must be at least 1"));
+        }
+        match &self.task {
+            Task::Flocking(f) => {
+                positive("task.d_ref", f.d_ref)?;
+                if f.n_leaders > self.n_agents {
+                    return Err(invalid(
+                        "n_leaders",
+                        format!("must not exceed n_agents = {}", self.n_agents),
+                    ));
+                }
+                non_negative("leader_speed", f.leader_speed)?;
+                non_negative("k_repl", f.k_repl)?;
+                non_negative("k_attr", f.k_attr)?;
+                non_negative("k_alig", f.k_alig)?;
+                non_negative("dead_band", f.dead_band)?;
+                if let Some(path) = &f.leader_path {
+                    if path.is_empty() || path.iter().flatten().any(|v| !v.is_finite()) {
+                        return Err(invalid("leader_path", "needs at least one finite waypoint"));
+                    }
+                }
+            }
+            Task::Adversarial(a) => {
+                if self.n_h % 2 != 0 {
+                    return Err(invalid("n_h", format!("adversarial needs an even n_h (n_h/2 teammates + n_h/2 enemies), got {}", self.n_h)));
+                }
+                if a.n_red == 0 {
+                    return Err(invalid("n_red", "must be at least 1"));
+                }
+                non_negative("task.delta_h", a.delta_h)?;
+                if a.n_o == 0 {
+                    return Err(invalid("task.n_o", "must be at least 1"));
+                }
+                positive("task.r_atta", a.r_atta)?;
+                positive("hp_max", a.hp_max)?;
+                if !(a.k_ang.is_finite() && a.k_ang > 0.0 && a.k_ang <= 1.0) {
+                    return Err(invalid(
+                        "k_ang",
+                        format!("must be in (0, 1], got {}", a.k_ang),
+                    ));
+                }
+                non_negative("k_surv", a.k_surv)?;
+                non_negative("k_situ", a.k_situ)?;
+                non_negative("regen_fraction", a.regen_fraction)?;
+                for (field, v) in [
+                    ("red.k_p", a.red.k_p),
+                    ("red.k_v", a.red.k_v),
+                    ("red.offset", a.red.offset),
+                ] {
+                    if !v.is_finite() {
+                        return Err(invalid(field, format!("must be finite, got {v}")));
+                    }
+                }
+                if let Some(c) = a.red.clip {
+                    positive("red.clip", c)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,200 @@
+//! Evaluation metrics (SIM_MARL.md §8.7): the flocking distance and order metrics over each
+//! agent's ≤ n_h nearest neighbours within r_perc (minimum image), and adversarial outcomes.
+
+use std::ops::Range;
+
+use crate::env::{Env, Outcome, DISTANCE_METRIC_TOLERANCE};
+use crate::neighbours::{Grid, TopK, NONE};
+use crate::world::{Arena, Vec2};
+
+/// Neighbour-based figures of one team at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NeighbourMetrics {
+    /// Mean over agents of the mean cosine between its velocity and its neighbours' (0 for an
+    /// agent without neighbours).
+    pub order: f64,
+    /// Mean over agents with neighbours of the mean |d − d_ref| (`None` without d_ref).
+    pub distance_error: Option<f64>,
+    /// Mean over agents of the fraction of neighbours with |d − d_ref| < 0.05 (0 without
+    /// neighbours; `None` without d_ref).
+    pub distance_metric: Option<f64>,
+}
+
+/// Computes [`NeighbourMetrics`] for the alive agents in `rows` from neighbour slot lists
+/// (`stride` slots per row, of which the first `k_team` are teammates).
+#[allow(clippy::too_many_arguments)]
+pub fn neighbour_metrics(
+    vel: &[Vec2],
+    alive: &[bool],
+    rows: Range<usize>,
+    nbr: &[u32],
+    nbr_d2: &[f64],
+    stride: usize,
+    k_team: usize,
+    d_ref: Option<f64>,
+) -> NeighbourMetrics {
+    let (mut agents, mut with_nbrs) = (0usize, 0usize);
+    let (mut order, mut err, mut hits) = (0.0, 0.0, 0.0);
+    for i in rows {
+        if !alive[i] {
+            continue;
+        }
+        agents += 1;
+        let vi = vel[i];
+        let (mut cos_sum, mut err_sum, mut hit, mut count) = (0.0, 0.0, 0usize, 0usize);
+        for s in 0..k_team {
+            let j = nbr[i * stride + s];
+            if j == NONE {
+                break;
+            }
+            let vj = vel[j as usize];
+            cos_sum += vi.dot(&vj) / (vi.norm() * vj.norm() + 1e-12);
+            if let Some(d_ref) = d_ref {
+                let e = (nbr_d2[i * stride + s].sqrt() - d_ref).abs();
+                err_sum += e;
+                hit += usize::from(e < DISTANCE_METRIC_TOLERANCE);
+            }
+            count += 1;
+        }
+        if count > 0 {
+            with_nbrs += 1;
+            order += cos_sum / count as f64;
+            err += err_sum / count as f64;
+            hits += hit as f64 / count as f64;
+        }
+    }
+    let per_agent = |x: f64| if agents > 0 { x / agents as f64 } else { 0.0 };
+    NeighbourMetrics {
+        order: per_agent(order),
+        distance_error: d_ref.map(|_| {
+            if with_nbrs > 0 {
+                err / with_nbrs as f64
+            } else {
+                0.0
+            }
+        }),
+        distance_metric: d_ref.map(|_| per_agent(hits)),
+    }
+}
+
+/// The flocking metrics of an arbitrary state (e.g. recorded positions): each agent's ≤ `n_h`
+/// nearest neighbours within `r_perc` in `arena` (minimum image when periodic), as the
+/// simulator selects them.
+pub fn flocking_metrics(
+    arena: &Arena,
+    pos: &[Vec2],
+    vel: &[Vec2],
+    d_ref: f64,
+    r_perc: f64,
+    n_h: usize,
+) -> NeighbourMetrics {
+    let n = pos.len();
+    let alive = vec![true; n];
+    let mut grid = Grid::new(arena, n);
+    grid.rebuild(pos, 0..n as u32);
+    let mut nbr = vec![NONE; n * n_h];
+    let mut d2 = vec![0.0; n * n_h];
+    let mut top = TopK::new(n_h);
+    for i in 0..n {
+        top.clear();
+        grid.k_nearest(arena, pos[i], i as u32, &alive, r_perc * r_perc, &mut top);
+        for (s, (dd, j)) in top.iter().enumerate() {
+            nbr[i * n_h + s] = j;
+            d2[i * n_h + s] = dd;
+        }
+    }
+    neighbour_metrics(vel, &alive, 0..n, &nbr, &d2, n_h, n_h, Some(d_ref))
+}
+
+/// Averages per-step flocking figures over an episode (§8.7: over agents and steps).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct FlockingEpisode {
+    pub steps: u32,
+    /// Mean distance metric.
+    pub distance: f64,
+    /// Mean |d − d_ref|.
+    pub distance_error: f64,
+    /// Mean order metric.
+    pub order: f64,
+    /// Mean per-step reward over the learning agents.
+    pub mean_reward: f64,
+}
+
+impl FlockingEpisode {
+    /// Adds the env's current step.
+    pub fn record(&mut self, env: &Env) {
+        let g = &env.info().green;
+        let k = f64::from(self.steps);
+        let mix = |old: f64, new: f64| (old * k + new) / (k + 1.0);
+        self.distance = mix(self.distance, g.distance_metric.unwrap_or(0.0));
+        self.distance_error = mix(self.distance_error, g.distance_error.unwrap_or(0.0));
+        self.order = mix(self.order, g.order);
+        self.mean_reward = mix(self.mean_reward, learner_mean_reward(env));
+        self.steps += 1;
+    }
+}
+
+/// Mean reward of the last step over its transition rows (the learning agents).
+pub fn learner_mean_reward(env: &Env) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for (r, &m) in env.rewards().iter().zip(env.transition_mask()) {
+        if m {
+            sum += f64::from(*r);
+            count += 1;
+        }
+    }
+    if count > 0 {
+        sum / count as f64
+    } else {
+        0.0
+    }
+}
+
+/// The result of one adversarial episode (§8.7).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct AdversarialEpisode {
+    /// Green alive > 0 and red alive = 0.
+    pub win: bool,
+    pub outcome: Option<Outcome>,
+    pub green_alive: u32,
+    pub red_alive: u32,
+    /// Red agents killed by green.
+    pub kills: u32,
+    /// Green agents lost.
+    pub losses: u32,
+    /// (N_green − green alive) / N_green.
+    pub self_damage: f64,
+    /// Simulated time at the end (at elimination if it ended early), s.
+    pub time: f64,
+    pub steps: u32,
+}
+
+impl AdversarialEpisode {
+    /// Reads the outcome from an env (normally once it is done).
+    pub fn from_env(env: &Env) -> Self {
+        let info = env.info();
+        let n_green = env.n_green() as u32;
+        Self {
+            win: info.green.alive > 0 && info.red.alive == 0,
+            outcome: info.outcome,
+            green_alive: info.green.alive,
+            red_alive: info.red.alive,
+            kills: info.green.kills,
+            losses: n_green - info.green.alive,
+            self_damage: f64::from(n_green - info.green.alive) / f64::from(n_green),
+            time: info.time,
+            steps: info.step,
+        }
+    }
+}
+
+/// Mean and (population) standard deviation; (0, 0) for an empty slice.
+pub fn mean_std(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (0.0, 0.0);
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}

@@ -1,0 +1,109 @@
+//! Policies that drive the learning rows without a trained network: uniform random actions and
+//! hand-written scripted controllers (baselines, demos, benchmarks), plus an episode runner
+//! that any `FnMut(&[f32] obs, &mut [f32] actions)` — a trained actor too — can drive.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::config::{SimConfig, Task};
+use crate::env::Env;
+use crate::metrics::{AdversarialEpisode, FlockingEpisode};
+
+/// A policy: reads all rows' observations (n_agents × obs_dim) and writes all rows' actions
+/// (n_agents × 2, in [−1, 1]); the env reads only the learning rows.
+pub type Policy = Box<dyn FnMut(&[f32], &mut [f32]) + Send>;
+
+/// Uniform random actions in [−1, 1]² from a seeded stream.
+pub fn random(seed: u64) -> impl FnMut(&[f32], &mut [f32]) + Send {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    move |_obs, actions| {
+        for a in actions.iter_mut() {
+            *a = rng.random_range(-1.0f32..=1.0);
+        }
+    }
+}
+
+/// Flocking controller gains of [`scripted`]: spring towards d_ref along each neighbour, plus
+/// velocity matching with the neighbours' mean.
+const SCRIPTED_SPRING: f32 = 3.0;
+const SCRIPTED_ALIGN: f32 = 2.0;
+
+/// A scripted controller that acts from observations only. Flocking: a spring towards d_ref
+/// with each observed neighbour plus velocity matching. Adversarial: the red pursuit rule
+/// (§7.9) against the nearest observed enemy, clipped to [−1, 1].
+pub fn scripted(cfg: &SimConfig) -> impl FnMut(&[f32], &mut [f32]) + Send {
+    let obs_dim = cfg.obs_dim();
+    let n_h = cfg.n_h;
+    let task = cfg.task.clone();
+    move |obs, actions| {
+        for (o, a) in obs.chunks_exact(obs_dim).zip(actions.chunks_exact_mut(2)) {
+            let slot = |s: usize| [o[4 + 4 * s], o[5 + 4 * s], o[6 + 4 * s], o[7 + 4 * s]];
+            let present = |e: [f32; 4]| e.iter().any(|&x| x != 0.0);
+            let mut f = [0.0f32; 2];
+            match &task {
+                Task::Flocking(p) => {
+                    let d_ref = p.d_ref as f32;
+                    let (mut dv, mut count) = ([0.0f32; 2], 0.0f32);
+                    for e in (0..n_h).map(slot).take_while(|&e| present(e)) {
+                        let d = (e[0] * e[0] + e[1] * e[1]).sqrt().max(1e-6);
+                        let pull = SCRIPTED_SPRING * (d - d_ref) / d;
+                        f[0] += pull * e[0];
+                        f[1] += pull * e[1];
+                        dv[0] += e[2];
+                        dv[1] += e[3];
+                        count += 1.0;
+                    }
+                    if count > 0.0 {
+                        f[0] += SCRIPTED_ALIGN * dv[0] / count;
+                        f[1] += SCRIPTED_ALIGN * dv[1] / count;
+                    }
+                }
+                Task::Adversarial(p) => {
+                    let e = slot(n_h / 2);
+                    if present(e) {
+                        let v_k = [o[2] + e[2], o[3] + e[3]];
+                        let speed = (v_k[0] * v_k[0] + v_k[1] * v_k[1]).sqrt() + 1e-6;
+                        let back = p.red.offset as f32 / speed;
+                        for c in 0..2 {
+                            f[c] = p.red.k_p as f32 * (e[c] - back * v_k[c])
+                                + p.red.k_v as f32 * e[2 + c];
+                        }
+                    }
+                }
+            }
+            a[0] = f[0].clamp(-1.0, 1.0);
+            a[1] = f[1].clamp(-1.0, 1.0);
+        }
+    }
+}
+
+/// The figures of one finished episode.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(tag = "family", rename_all = "lowercase")]
+pub enum Episode {
+    Flocking(FlockingEpisode),
+    Adversarial(AdversarialEpisode),
+}
+
+/// Runs one episode from `reset(seed)` until done, calling `on_step` after every step (for
+/// recording frames), and returns its metrics.
+pub fn run_episode(
+    env: &mut Env,
+    seed: u64,
+    policy: &mut dyn FnMut(&[f32], &mut [f32]),
+    mut on_step: impl FnMut(&Env),
+) -> Episode {
+    env.reset(seed);
+    let mut actions = vec![0.0f32; env.n_agents() * env.act_dim()];
+    let mut flocking = FlockingEpisode::default();
+    while !env.done() {
+        policy(env.obs(), &mut actions);
+        env.step(&actions);
+        flocking.record(env);
+        on_step(env);
+    }
+    match env.config().task {
+        Task::Flocking(_) => Episode::Flocking(flocking),
+        Task::Adversarial(_) => Episode::Adversarial(AdversarialEpisode::from_env(env)),
+    }
+}

@@ -1,0 +1,139 @@
+//! The arena geometry (minimum-image deltas, wrapping) and the shared physics of one step:
+//! contact and wall forces, velocity limits and semi-implicit Euler (SIM_MARL.md §7.3, §7.4).
+
+use nalgebra::Vector2;
+
+use crate::config::{Boundary, SimConfig, VelocityClip};
+use crate::neighbours::Grid;
+
+/// A 2-D vector in arena coordinates (m, m/s or N).
+pub type Vec2 = Vector2<f64>;
+
+/// The square arena [−h, h]², periodic or walled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arena {
+    pub boundary: Boundary,
+    /// Side L.
+    pub length: f64,
+    /// h = L/2.
+    pub half: f64,
+}
+
+impl Arena {
+    pub fn new(boundary: Boundary, length: f64) -> Self {
+        Self {
+            boundary,
+            length,
+            half: 0.5 * length,
+        }
+    }
+
+    /// `to − from`, with one minimum-image wrap per component on a periodic arena (§7.4).
+    #[inline]
+    pub fn delta(&self, from: Vec2, to: Vec2) -> Vec2 {
+        let mut d = to - from;
+        if self.boundary == Boundary::Periodic {
+            for c in d.iter_mut() {
+                if *c > self.half {
+                    *c -= self.length;
+                } else if *c < -self.half {
+                    *c += self.length;
+                }
+            }
+        }
+        d
+    }
+
+    /// Wraps an absolute position back into [−h, h]² on a periodic arena (one wrap per step is
+    /// enough: v·dt is far below L).
+    #[inline]
+    pub fn wrap(&self, p: &mut Vec2) {
+        if self.boundary == Boundary::Periodic {
+            for c in p.iter_mut() {
+                if *c < -self.half {
+                    *c += self.length;
+                } else if *c > self.half {
+                    *c -= self.length;
+                }
+            }
+        }
+    }
+}
+
+/// Adds the agent–agent contact forces (§7.3 step 2) of every colliding pair of alive agents
+/// found in `grids` to `force`. Dead agents have no contacts (§7.8.3 Default).
+pub(crate) fn add_contact_forces(
+    cfg: &SimConfig,
+    arena: &Arena,
+    pos: &[Vec2],
+    alive: &[bool],
+    grids: &[Grid],
+    force: &mut [Vec2],
+) {
+    let reach = 2.0 * cfg.radius;
+    if cfg.k_ball == 0.0 || reach == 0.0 {
+        return;
+    }
+    for i in 0..pos.len() {
+        if !alive[i] {
+            continue;
+        }
+        for grid in grids {
+            grid.for_each_within(arena, pos[i], reach, |j, d2, delta| {
+                if j as usize > i && alive[j as usize] {
+                    let d = d2.sqrt();
+                    // delta = p_j − p_i; i is pushed along −delta by k_ball·|overlap|.
+                    let f = delta * (cfg.k_ball * (reach - d) / (d + 1e-8));
+                    force[i] -= f;
+                    force[j as usize] += f;
+                }
+            });
+        }
+    }
+}
+
+/// The spring-and-damper wall force on one agent in a fixed arena (§7.3 step 3).
+#[inline]
+pub(crate) fn wall_force(cfg: &SimConfig, half: f64, p: Vec2, v: Vec2) -> Vec2 {
+    let r = cfg.radius;
+    let mut f = Vec2::zeros();
+    for axis in 0..2 {
+        let low = (p[axis] - r) + half; // e_left / e_bottom
+        let high = half - (p[axis] + r); // e_right / e_top
+        let mut contacts = 0.0;
+        if low < 0.0 {
+            f[axis] += cfg.k_wall * -low;
+            contacts += 1.0;
+        }
+        if high < 0.0 {
+            f[axis] -= cfg.k_wall * -high;
+            contacts += 1.0;
+        }
+        f[axis] -= cfg.c_wall * contacts * v[axis];
+    }
+    f
+}
+
+/// Applies the velocity limits of §7.3 step 7: the v_max clip (per component or on the norm)
+/// and the v_min floor (a zero velocity stays zero: it has no direction to rescale).
+#[inline]
+pub(crate) fn limit_velocity(cfg: &SimConfig, v: &mut Vec2) {
+    match cfg.velocity_clip {
+        VelocityClip::Component => {
+            v.x = v.x.clamp(-cfg.v_max, cfg.v_max);
+            v.y = v.y.clamp(-cfg.v_max, cfg.v_max);
+        }
+        VelocityClip::Norm => {
+            let n = v.norm();
+            if n > cfg.v_max {
+                *v *= cfg.v_max / n;
+            }
+        }
+    }
+    if cfg.v_min > 0.0 {
+        let n = v.norm();
+        if n > 0.0 && n < cfg.v_min {
+            *v *= cfg.v_min / n;
+        }
+    }
+}
