@@ -1,0 +1,94 @@
+//! Trains the graph on the shipped paper library with the default protocol and checks quality:
+//! class centres, the paper's worked queries, reproducibility, and the model artefact round trip.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use skillgraph_graph::decision::DecisionKind;
+use skillgraph_graph::{DecisionConfig, GraphModel, Library, Query, TrainConfig};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn library() -> Library {
+    Library::load(&root().join("skills")).unwrap()
+}
+
+fn trained() -> &'static GraphModel {
+    static MODEL: OnceLock<GraphModel> = OnceLock::new();
+    MODEL.get_or_init(|| {
+        let t = std::time::Instant::now();
+        let m = skillgraph_graph::train::train(&library(), &TrainConfig::default(), &mut |_| {}).unwrap();
+        eprintln!("trained in {:.1}s: {:?}", t.elapsed().as_secs_f64(), m.meta().stats);
+        m
+    })
+}
+
+#[test]
+fn every_class_centre_ranks_its_own_skill_first_with_high_score() {
+    let q = trained().quality();
+    eprintln!("{q:?}");
+    assert_eq!(q.centres_first, 32, "{q:?}");
+    assert!(q.min_centre_score >= 0.95);
+}
+
+#[test]
+fn losses_decrease_during_training() {
+    let curve = &trained().meta().curve;
+    let first = curve[0].losses.total;
+    let last = curve.last().unwrap().losses.total;
+    assert!(last < 0.2 * first, "loss {first} -> {last}");
+}
+
+#[test]
+fn paper_queries_give_the_expected_decisions() {
+    let text = std::fs::read_to_string(root().join("../shared/acceptance/paper_queries.json")).unwrap();
+    let cases: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let model = trained();
+    for case in cases["cases"].as_array().unwrap() {
+        let vec = |k: &str| case[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect::<Vec<_>>();
+        let q = Query::vectors(&vec("environment"), case["family"].as_str().unwrap(), &vec("task"));
+        let r = model.query(&q, &DecisionConfig::default()).unwrap();
+        let expect = &case["expect"];
+        let kind = serde_json::to_value(r.decision.kind).unwrap();
+        let top: Vec<String> = r.ranking.iter().take(5).map(|s| format!("{} {:.3}", s.skill, s.score)).collect();
+        eprintln!("{}: {:?} {:?} {}", case["name"], r.decision.kind, top, r.decision.reason);
+        assert_eq!(kind, expect["decision"], "{}: {:?}", case["name"], r.decision);
+        if let Some(t) = expect.get("top") {
+            assert_eq!(r.ranking[0].skill, t.as_str().unwrap());
+        }
+        if let Some(b) = expect.get("base") {
+            assert_eq!(r.decision.base, b.as_str().unwrap());
+        }
+        if let Some(m) = expect.get("members_exactly") {
+            let mut got: Vec<&str> = r.decision.skills.iter().map(|m| m.skill.as_str()).collect();
+            let mut want: Vec<&str> = m.as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+            got.sort();
+            want.sort();
+            assert_eq!(got, want);
+        }
+        if let Some(f) = expect.get("base_family") {
+            assert!(r.decision.base.starts_with(&f.as_str().unwrap()[..4]));
+        }
+        if let Some(e) = expect.get("base_environment") {
+            assert!(r.decision.base.ends_with(e.as_str().unwrap()));
+        }
+    }
+}
+
+#[test]
+fn model_round_trips_through_safetensors_and_checks_the_library() {
+    let model = trained();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.safetensors");
+    model.save(&path).unwrap();
+    let back = GraphModel::load(&path, &library()).unwrap();
+    assert_eq!(back.version(), model.version());
+    let q = Query::vectors(&[1.0, 6.0], "flocking", &[1.0, 0.0, 0.4, 3.0]);
+    assert_eq!(back.query(&q, &DecisionConfig::default()).unwrap(), model.query(&q, &DecisionConfig::default()).unwrap());
+    let mut other = library();
+    other.skills.pop();
+    let err = GraphModel::load(&path, &other).unwrap_err().to_string();
+    assert!(err.contains("retrain"), "{err}");
+}
