@@ -1,2 +1,12 @@
 //! local-MADDPG (SIM_MARL.md §8): actor and local critic per homogeneous group, replay
 //! buffer, training, evaluation and fine-tuning of swarm skills.
+
+pub mod adam;
+pub mod buffer;
+pub mod error;
+pub mod maddpg;
+pub mod mlp;
+pub mod network;
+pub mod ops;
+
+pub use error::MarlError;
