@@ -19,6 +19,10 @@ pub enum MarlError {
     },
     #[error("plot: {0}")]
     Plot(#[from] skillgraph_plot::PlotError),
+    #[error("simulator: {0}")]
+    Sim(#[from] skillgraph_sim::SimError),
+    #[error("render: {0}")]
+    Render(#[from] skillgraph_sim::render::RenderError),
 }
 
 impl MarlError {

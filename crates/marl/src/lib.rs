@@ -4,9 +4,14 @@
 pub mod adam;
 pub mod buffer;
 pub mod error;
+pub mod evaluate;
+pub mod exploration;
 pub mod maddpg;
 pub mod mlp;
 pub mod network;
 pub mod ops;
+pub mod rollout;
+pub mod skill;
+pub mod train;
 
 pub use error::MarlError;

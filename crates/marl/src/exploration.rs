@@ -1,0 +1,90 @@
+//! Exploration noise of SIM_MARL.md §8.5: with probability ε the whole group acts uniformly at
+//! random this step, otherwise μ(o) plus i.i.d. Gaussian noise σ, clipped to [−1, 1].
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// Group-wide random-action probability ε (paper "explr rate", SIM_MARL.md §8.5, §8.9).
+pub const PAPER_EPS: f64 = 0.1;
+/// Gaussian action-noise scale σ (paper "noise", SIM_MARL.md §8.5, §8.9).
+pub const PAPER_SIGMA: f64 = 0.8;
+
+/// Exploration settings of one learning group (no decay, §8.5).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Exploration {
+    pub eps: f64,
+    pub sigma: f64,
+}
+
+impl Default for Exploration {
+    fn default() -> Self {
+        Self {
+            eps: PAPER_EPS,
+            sigma: PAPER_SIGMA,
+        }
+    }
+}
+
+impl Exploration {
+    /// Turns one group's deterministic actions μ(o) (all rows of one environment) into
+    /// exploratory ones, in place: one coin flip for the group, then per-component noise.
+    pub fn perturb(&self, actions: &mut [f32], rng: &mut ChaCha8Rng) {
+        if rng.random_bool(self.eps) {
+            for a in actions.iter_mut() {
+                *a = rng.random_range(-1.0f32..=1.0);
+            }
+        } else {
+            let sigma = self.sigma as f32;
+            for a in actions.iter_mut() {
+                let z: f32 = StandardNormal.sample(rng);
+                *a = (*a + sigma * z).clamp(-1.0, 1.0);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn noisy_actions_stay_in_range_and_centre_on_the_policy() {
+        let exp = Exploration {
+            eps: 0.0,
+            sigma: 0.3,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut sum = 0.0;
+        for _ in 0..2000 {
+            let mut a = [0.2f32, 0.95];
+            exp.perturb(&mut a, &mut rng);
+            assert!(a.iter().all(|v| (-1.0..=1.0).contains(v)));
+            sum += a[0];
+        }
+        assert!((sum / 2000.0 - 0.2).abs() < 0.03);
+    }
+
+    #[test]
+    fn epsilon_makes_the_whole_group_random_together() {
+        let exp = Exploration {
+            eps: 0.5,
+            sigma: 0.0,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (mut random_steps, steps) = (0, 4000);
+        for _ in 0..steps {
+            let mut group = [0.5f32; 10];
+            exp.perturb(&mut group, &mut rng);
+            let untouched = group.iter().filter(|&&v| v == 0.5).count();
+            assert!(
+                untouched == 0 || untouched == 10,
+                "all rows or none: {group:?}"
+            );
+            random_steps += usize::from(untouched == 0);
+        }
+        assert!((random_steps as f64 / steps as f64 - 0.5).abs() < 0.05);
+    }
+}

@@ -1,0 +1,490 @@
+//! The skill file: a skill's networks as safetensors with PyTorch names (`actor.fc1.weight`, …,
+//! SIM_MARL.md §8.2) and the architecture plus provenance in the metadata; bit-exact round trip.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use serde::{Deserialize, Serialize};
+
+use crate::adam::{Adam, AdamConfig};
+use crate::maddpg::{LearnerState, MaddpgConfig};
+use crate::mlp::{Linear, Mlp, MlpSpec, NetShape, OutputActivation};
+use crate::MarlError;
+
+/// `format` metadata value of a skill file.
+pub const SKILL_FORMAT: &str = "skillgraph-skill/1";
+/// `activation` metadata value: the hidden activation of every network (§8.2).
+pub const ACTIVATION: &str = "leaky_relu";
+
+/// What a skill was trained for and how (stored as JSON strings in the metadata).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SkillMeta {
+    /// Task family (`flocking`, `adversarial`).
+    pub family: String,
+    /// Environment feature vector `(boundary, L)`.
+    pub env: Vec<f64>,
+    /// Task feature vector in the family's paper order.
+    pub task: Vec<f64>,
+    /// Training configuration and summary (free-form JSON).
+    pub training: serde_json::Value,
+}
+
+/// Target networks and optimiser moments: present in trainer checkpoints, so a fine-tuning run
+/// resumes exactly where training stopped (§8.8); shipped skills leave it out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainerState {
+    pub target_actor: Mlp,
+    pub target_critic: Mlp,
+    pub actor_opt: Adam,
+    pub critic_opt: Adam,
+}
+
+/// A skill's policy: the actor μ, optionally its critic and trainer state, and its metadata.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Skill {
+    pub meta: SkillMeta,
+    pub actor: Mlp,
+    pub critic: Option<Mlp>,
+    pub trainer: Option<TrainerState>,
+}
+
+fn format_err(message: impl Into<String>) -> MarlError {
+    MarlError::Format(message.into())
+}
+
+/// Compact JSON of a metadata value.
+fn json<T: Serialize>(value: &T) -> String {
+    serde_json::to_string(value).expect("metadata values serialise")
+}
+
+fn le_bytes(values: &[f32]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// `(name, shape, data)` of every tensor of `mlp` under `prefix`.
+fn named_tensors(prefix: &str, mlp: &Mlp, out: &mut Vec<(String, Vec<usize>, Vec<u8>)>) {
+    tensors_like(prefix, mlp, mlp.tensors(), out);
+}
+
+/// Like [`named_tensors`] but with `values` (shaped like `mlp`'s parameters, e.g. Adam moments).
+fn tensors_like<'a>(
+    prefix: &str,
+    mlp: &Mlp,
+    mut values: impl Iterator<Item = &'a Vec<f32>>,
+    out: &mut Vec<(String, Vec<usize>, Vec<u8>)>,
+) {
+    for (k, l) in mlp.layers.iter().enumerate() {
+        let (w, b) = (values.next().expect("weight"), values.next().expect("bias"));
+        out.push((
+            format!("{prefix}.fc{}.weight", k + 1),
+            vec![l.out_dim, l.in_dim],
+            le_bytes(w),
+        ));
+        out.push((
+            format!("{prefix}.fc{}.bias", k + 1),
+            vec![l.out_dim],
+            le_bytes(b),
+        ));
+    }
+}
+
+fn read_f32(st: &SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>, MarlError> {
+    let view = st
+        .tensor(name)
+        .map_err(|_| format_err(format!("missing tensor `{name}`")))?;
+    if view.dtype() != Dtype::F32 {
+        return Err(format_err(format!(
+            "tensor `{name}` is {:?}, expected F32",
+            view.dtype()
+        )));
+    }
+    if view.shape() != shape {
+        return Err(format_err(format!(
+            "tensor `{name}` has shape {:?}, expected {shape:?}",
+            view.shape()
+        )));
+    }
+    let values: Vec<f32> = view
+        .data()
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    if let Some(bad) = values.iter().position(|v| !v.is_finite()) {
+        return Err(format_err(format!(
+            "tensor `{name}` has a non-finite value at index {bad}"
+        )));
+    }
+    Ok(values)
+}
+
+/// Architecture of the network under `prefix`, read from the tensor shapes (so PyTorch exports
+/// without our metadata load too): `fc1..fcK`, hidden width from `fc1`.
+fn infer_spec(
+    st: &SafeTensors<'_>,
+    prefix: &str,
+    output_activation: OutputActivation,
+) -> Result<Option<MlpSpec>, MarlError> {
+    let shape_of = |k: usize| {
+        st.tensor(&format!("{prefix}.fc{k}.weight"))
+            .ok()
+            .map(|v| v.shape().to_vec())
+    };
+    let Some(first) = shape_of(1) else {
+        return Ok(None);
+    };
+    let mut count = 1;
+    while shape_of(count + 1).is_some() {
+        count += 1;
+    }
+    let last = shape_of(count).expect("counted");
+    if first.len() != 2 || last.len() != 2 {
+        return Err(format_err(format!("`{prefix}` weights must be matrices")));
+    }
+    let (input, output) = (first[1], last[0]);
+    let hidden = if count == 1 { 0 } else { first[0] };
+    let spec = MlpSpec {
+        input,
+        shape: NetShape {
+            hidden,
+            layers: count - 1,
+        },
+        output,
+        activation: output_activation,
+    };
+    Ok(Some(spec))
+}
+
+fn read_mlp(st: &SafeTensors<'_>, prefix: &str, spec: MlpSpec) -> Result<Mlp, MarlError> {
+    read_like(st, prefix, spec).map(|values| {
+        let mut values = values.into_iter();
+        let layers = spec
+            .layer_dims()
+            .into_iter()
+            .map(|(in_dim, out_dim)| Linear {
+                in_dim,
+                out_dim,
+                weight: values.next().expect("weight"),
+                bias: values.next().expect("bias"),
+            })
+            .collect();
+        Mlp { spec, layers }
+    })
+}
+
+/// Every tensor under `prefix` shaped like a network of `spec`, in [`Mlp::tensors`] order.
+fn read_like(
+    st: &SafeTensors<'_>,
+    prefix: &str,
+    spec: MlpSpec,
+) -> Result<Vec<Vec<f32>>, MarlError> {
+    let mut out = Vec::new();
+    for (k, (in_dim, out_dim)) in spec.layer_dims().into_iter().enumerate() {
+        out.push(read_f32(
+            st,
+            &format!("{prefix}.fc{}.weight", k + 1),
+            &[out_dim, in_dim],
+        )?);
+        out.push(read_f32(
+            st,
+            &format!("{prefix}.fc{}.bias", k + 1),
+            &[out_dim],
+        )?);
+    }
+    Ok(out)
+}
+
+fn read_adam(
+    st: &SafeTensors<'_>,
+    meta: &HashMap<String, String>,
+    name: &str,
+    spec: MlpSpec,
+    config: AdamConfig,
+) -> Result<Adam, MarlError> {
+    let step = meta
+        .get(&format!("adam_{name}_step"))
+        .ok_or_else(|| format_err(format!("missing metadata `adam_{name}_step`")))?
+        .parse()
+        .map_err(|_| format_err(format!("metadata `adam_{name}_step` is not an integer")))?;
+    let m = read_like(st, &format!("adam.{name}.m"), spec)?;
+    let v = read_like(st, &format!("adam.{name}.v"), spec)?;
+    Ok(Adam { config, step, m, v })
+}
+
+impl Skill {
+    /// The skill of a learner: actor and critic, plus targets and Adam when `with_trainer`.
+    pub fn from_learner(meta: SkillMeta, state: &LearnerState, with_trainer: bool) -> Self {
+        let trainer = with_trainer.then(|| TrainerState {
+            target_actor: state.target_actor.clone(),
+            target_critic: state.target_critic.clone(),
+            actor_opt: state.actor_opt.clone(),
+            critic_opt: state.critic_opt.clone(),
+        });
+        Self {
+            meta,
+            actor: state.actor.clone(),
+            critic: Some(state.critic.clone()),
+            trainer,
+        }
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.actor.input_dim()
+    }
+
+    pub fn act_dim(&self) -> usize {
+        self.actor.output_dim()
+    }
+
+    /// Serialises to safetensors bytes.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, MarlError> {
+        let mut meta = HashMap::from([
+            ("format".to_string(), SKILL_FORMAT.to_string()),
+            ("obs_dim".to_string(), self.obs_dim().to_string()),
+            ("act_dim".to_string(), self.act_dim().to_string()),
+            (
+                "actor_hidden".to_string(),
+                self.actor.spec.shape.hidden.to_string(),
+            ),
+            (
+                "actor_layers".to_string(),
+                self.actor.spec.shape.layers.to_string(),
+            ),
+            ("activation".to_string(), ACTIVATION.to_string()),
+            ("family".to_string(), self.meta.family.clone()),
+            ("env".to_string(), json(&self.meta.env)),
+            ("task".to_string(), json(&self.meta.task)),
+            ("training".to_string(), json(&self.meta.training)),
+        ]);
+        let mut tensors = Vec::new();
+        named_tensors("actor", &self.actor, &mut tensors);
+        if let Some(critic) = &self.critic {
+            meta.insert("critic_hidden".into(), critic.spec.shape.hidden.to_string());
+            meta.insert("critic_layers".into(), critic.spec.shape.layers.to_string());
+            named_tensors("critic", critic, &mut tensors);
+        }
+        if let Some(t) = &self.trainer {
+            named_tensors("target_actor", &t.target_actor, &mut tensors);
+            named_tensors("target_critic", &t.target_critic, &mut tensors);
+            for (name, opt, net) in [
+                ("actor", &t.actor_opt, &self.actor),
+                ("critic", &t.critic_opt, &t.target_critic),
+            ] {
+                meta.insert(format!("adam_{name}_step"), opt.step.to_string());
+                tensors_like(&format!("adam.{name}.m"), net, opt.m.iter(), &mut tensors);
+                tensors_like(&format!("adam.{name}.v"), net, opt.v.iter(), &mut tensors);
+            }
+        }
+        let views = tensors
+            .iter()
+            .map(|(name, shape, data)| {
+                Ok((
+                    name.clone(),
+                    TensorView::new(Dtype::F32, shape.clone(), data)?,
+                ))
+            })
+            .collect::<Result<Vec<_>, safetensors::SafeTensorError>>()?;
+        Ok(safetensors::serialize(views, Some(meta))?)
+    }
+
+    /// Parses safetensors bytes, checking names, shapes, dtypes, finiteness and the metadata.
+    /// Optimiser learning rates come from `adam` (they are run settings, not state).
+    pub fn from_bytes(bytes: &[u8], adam: &MaddpgConfig) -> Result<Self, MarlError> {
+        let st = SafeTensors::deserialize(bytes)?;
+        let (_, header) = SafeTensors::read_metadata(bytes)?;
+        let meta = header.metadata().clone().unwrap_or_default();
+        if let Some(format) = meta.get("format") {
+            if format != SKILL_FORMAT {
+                return Err(format_err(format!(
+                    "format `{format}` is not `{SKILL_FORMAT}`"
+                )));
+            }
+        }
+        if let Some(act) = meta.get("activation") {
+            if act != ACTIVATION {
+                return Err(format_err(format!(
+                    "activation `{act}` is not supported (only `{ACTIVATION}`)"
+                )));
+            }
+        }
+        let actor_spec = infer_spec(&st, "actor", OutputActivation::Tanh)?
+            .ok_or_else(|| format_err("missing tensor `actor.fc1.weight`"))?;
+        let check = |key: &str, value: usize| -> Result<(), MarlError> {
+            match meta.get(key) {
+                Some(text) if text.parse::<usize>().ok() != Some(value) => Err(format_err(
+                    format!("metadata `{key}` = {text} but the tensors say {value}"),
+                )),
+                _ => Ok(()),
+            }
+        };
+        check("obs_dim", actor_spec.input)?;
+        check("act_dim", actor_spec.output)?;
+        check("actor_hidden", actor_spec.shape.hidden)?;
+        check("actor_layers", actor_spec.shape.layers)?;
+        let actor = read_mlp(&st, "actor", actor_spec)?;
+        let critic = match infer_spec(&st, "critic", OutputActivation::Linear)? {
+            Some(spec) => {
+                if spec.input != actor_spec.input + actor_spec.output || spec.output != 1 {
+                    return Err(format_err(format!(
+                        "critic maps {} inputs to {}, expected obs_dim + act_dim = {} to 1",
+                        spec.input,
+                        spec.output,
+                        actor_spec.input + actor_spec.output
+                    )));
+                }
+                check("critic_hidden", spec.shape.hidden)?;
+                check("critic_layers", spec.shape.layers)?;
+                Some(read_mlp(&st, "critic", spec)?)
+            }
+            None => None,
+        };
+        let trainer = match (&critic, st.tensor("target_actor.fc1.weight").is_ok()) {
+            (Some(critic), true) => {
+                let actor_cfg = AdamConfig {
+                    lr: adam.lr_actor,
+                    max_grad_norm: adam.max_grad_norm,
+                };
+                let critic_cfg = AdamConfig {
+                    lr: adam.lr_critic,
+                    max_grad_norm: adam.max_grad_norm,
+                };
+                Some(TrainerState {
+                    target_actor: read_mlp(&st, "target_actor", actor_spec)?,
+                    target_critic: read_mlp(&st, "target_critic", critic.spec)?,
+                    actor_opt: read_adam(&st, &meta, "actor", actor_spec, actor_cfg)?,
+                    critic_opt: read_adam(&st, &meta, "critic", critic.spec, critic_cfg)?,
+                })
+            }
+            _ => None,
+        };
+        let parse_json =
+            |key: &str, default: serde_json::Value| -> Result<serde_json::Value, MarlError> {
+                match meta.get(key) {
+                    Some(text) => serde_json::from_str(text)
+                        .map_err(|e| format_err(format!("metadata `{key}`: {e}"))),
+                    None => Ok(default),
+                }
+            };
+        let vector = |key: &str| -> Result<Vec<f64>, MarlError> {
+            serde_json::from_value(parse_json(key, serde_json::json!([]))?)
+                .map_err(|e| format_err(format!("metadata `{key}` must be a list of numbers: {e}")))
+        };
+        let meta = SkillMeta {
+            family: meta.get("family").cloned().unwrap_or_default(),
+            env: vector("env")?,
+            task: vector("task")?,
+            training: parse_json("training", serde_json::Value::Null)?,
+        };
+        Ok(Self {
+            meta,
+            actor,
+            critic,
+            trainer,
+        })
+    }
+
+    /// Writes the file atomically (temporary file + rename).
+    pub fn save(&self, path: &Path) -> Result<(), MarlError> {
+        let bytes = self.to_bytes()?;
+        let tmp = path.with_extension("safetensors.tmp");
+        std::fs::write(&tmp, bytes).map_err(|e| MarlError::io(&tmp, e))?;
+        std::fs::rename(&tmp, path).map_err(|e| MarlError::io(path, e))
+    }
+
+    pub fn load(path: &Path, adam: &MaddpgConfig) -> Result<Self, MarlError> {
+        let bytes = std::fs::read(path).map_err(|e| MarlError::io(path, e))?;
+        Self::from_bytes(&bytes, adam)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mlp::NetShape;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn meta() -> SkillMeta {
+        SkillMeta {
+            family: "flocking".into(),
+            env: vec![1.0, 6.0],
+            task: vec![1.0, 0.0, 0.4, 3.0],
+            training: serde_json::json!({"episodes": 3}),
+        }
+    }
+
+    fn state() -> (MaddpgConfig, LearnerState) {
+        let config = MaddpgConfig::paper(NetShape {
+            hidden: 16,
+            layers: 3,
+        });
+        let mut state = LearnerState::init(28, 2, &config, &mut ChaCha8Rng::seed_from_u64(1));
+        state.target_actor.soft_update_from(
+            &LearnerState::init(28, 2, &config, &mut ChaCha8Rng::seed_from_u64(2)).actor,
+            0.3,
+        );
+        state.actor_opt.step = 17;
+        state.critic_opt.m[0][3] = 0.25;
+        (config, state)
+    }
+
+    #[test]
+    fn save_load_round_trip_is_bit_exact() {
+        let (config, state) = state();
+        for with_trainer in [false, true] {
+            let skill = Skill::from_learner(meta(), &state, with_trainer);
+            let bytes = skill.to_bytes().unwrap();
+            let back = Skill::from_bytes(&bytes, &config).unwrap();
+            assert_eq!(back, skill);
+            let bits = |m: &Mlp| {
+                m.tensors()
+                    .flatten()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&back.actor), bits(&state.actor));
+        }
+    }
+
+    #[test]
+    fn file_uses_pytorch_names_and_documented_metadata() {
+        let (_, state) = state();
+        let bytes = Skill::from_learner(meta(), &state, false)
+            .to_bytes()
+            .unwrap();
+        let st = SafeTensors::deserialize(&bytes).unwrap();
+        assert_eq!(st.tensor("actor.fc1.weight").unwrap().shape(), &[16, 28]);
+        assert_eq!(st.tensor("actor.fc4.bias").unwrap().shape(), &[2]);
+        assert_eq!(st.tensor("critic.fc1.weight").unwrap().shape(), &[16, 30]);
+        let (_, header) = SafeTensors::read_metadata(&bytes).unwrap();
+        let m = header.metadata().as_ref().unwrap();
+        assert_eq!(m["format"], SKILL_FORMAT);
+        assert_eq!(m["actor_hidden"], "16");
+        assert_eq!(m["critic_layers"], "3");
+        assert_eq!(m["activation"], "leaky_relu");
+        assert_eq!(m["env"], "[1.0,6.0]");
+    }
+
+    #[test]
+    fn rejects_mismatched_shapes_and_metadata() {
+        let (config, state) = state();
+        let mut skill = Skill::from_learner(meta(), &state, false);
+        skill.critic.as_mut().unwrap().layers[0].in_dim = 29;
+        skill.critic.as_mut().unwrap().layers[0]
+            .weight
+            .truncate(16 * 29);
+        let err = Skill::from_bytes(&skill.to_bytes().unwrap(), &config).unwrap_err();
+        assert!(err.to_string().contains("critic maps 29 inputs"), "{err}");
+        let views = vec![(
+            "actor.fc1.weight",
+            TensorView::new(Dtype::F32, vec![1, 1], &[0, 0, 0, 0]).unwrap(),
+        )];
+        let meta = HashMap::from([("obs_dim".to_string(), "28".to_string())]);
+        let bytes = safetensors::serialize(views, Some(meta)).unwrap();
+        assert!(Skill::from_bytes(&bytes, &config)
+            .unwrap_err()
+            .to_string()
+            .contains("obs_dim"));
+        assert!(Skill::from_bytes(b"not a safetensors file", &config).is_err());
+    }
+}
