@@ -126,7 +126,14 @@ pub(crate) fn red_forces(
             continue;
         }
         top.clear();
-        green_grid.k_nearest(arena, pos[i], NONE, alive, f64::INFINITY, &mut top);
+        green_grid.k_nearest(
+            arena,
+            pos[i],
+            NONE,
+            |j| alive[j as usize],
+            f64::INFINITY,
+            &mut top,
+        );
         let Some((_, k)) = top.iter().next() else {
             continue;
         };

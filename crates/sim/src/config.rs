@@ -506,7 +506,7 @@ impl SimConfig {
                 }
             }
             Task::Adversarial(a) => {
-                if self.n_h % 2 != 0 {
+                if self.n_h & 1 == 1 {
                     return Err(invalid("n_h", format!("adversarial needs an even n_h (n_h/2 teammates + n_h/2 enemies), got {}", self.n_h)));
                 }
                 if a.n_red == 0 {

@@ -91,7 +91,8 @@ pub struct Env {
     grids: Vec<Grid>,
     /// Neighbour slots per row: flocking n_h; adversarial n_h/2 teammates then n_h/2 enemies.
     nbr: Vec<u32>,
-    nbr_d2: Vec<f64>,
+    nbr_dist: Vec<f64>,
+    heading: Vec<Vec2>,
     obs: Vec<f32>,
     prev_obs: Vec<f32>,
     rewards: Vec<f32>,
@@ -139,7 +140,8 @@ impl Env {
             transition: vec![false; n],
             grids,
             nbr: vec![NONE; slots],
-            nbr_d2: vec![0.0; slots],
+            nbr_dist: vec![0.0; slots],
+            heading: vec![Vec2::zeros(); n],
             obs: vec![0.0; n * obs_dim],
             prev_obs: vec![0.0; n * obs_dim],
             rewards: vec![0.0; n],
@@ -279,7 +281,8 @@ impl Env {
             for i in 0..self.n {
                 let s = i * self.cfg.n_h..(i + 1) * self.cfg.n_h;
                 self.rewards[i] =
-                    flocking::reward(f, i, &self.nbr[s.clone()], &self.nbr_d2[s], &self.vel) as f32;
+                    flocking::reward(f, i, &self.nbr[s.clone()], &self.nbr_dist[s], &self.heading)
+                        as f32;
             }
         }
         // The dying received this step's observation and reward; from now on they are gone.
@@ -379,69 +382,55 @@ impl Env {
         }
     }
 
-    /// The neighbour pass and observation rows (§7.7) for every agent alive now.
+    /// The neighbour pass and observation rows (§7.7) for every agent alive now; also the unit
+    /// headings v/(‖v‖ + 1e-8) that reward and metrics share.
     fn observe(&mut self) {
         let n_h = self.cfg.n_h;
         let r2 = self.cfg.r_perc * self.cfg.r_perc;
         let adversarial = self.grids.len() > 1;
-        let (k_team, k_enemy) = if adversarial {
-            (n_h / 2, n_h / 2)
-        } else {
-            (n_h, 0)
-        };
+        let k_team = if adversarial { n_h / 2 } else { n_h };
         let mut top_team = TopK::new(k_team);
-        let mut top_enemy = TopK::new(k_enemy);
+        let mut top_enemy = TopK::new(n_h - k_team);
         for i in 0..self.n {
-            let slots = i * n_h..(i + 1) * n_h;
-            let row = i * self.obs_dim..(i + 1) * self.obs_dim;
-            self.nbr[slots.clone()].fill(NONE);
-            self.nbr_d2[slots.clone()].fill(0.0);
-            let o = &mut self.obs[row];
+            let v = self.vel[i];
+            self.heading[i] = v / (v.norm() + 1e-8);
+        }
+        let arena = self.arena;
+        for i in 0..self.n {
+            let o = &mut self.obs[i * self.obs_dim..(i + 1) * self.obs_dim];
+            let nbr = &mut self.nbr[i * n_h..(i + 1) * n_h];
+            let dist = &mut self.nbr_dist[i * n_h..(i + 1) * n_h];
             o.fill(0.0);
+            nbr.fill(NONE);
+            dist.fill(0.0);
             if !self.alive[i] {
                 continue;
             }
             let team = usize::from(i >= self.n_green);
-            let p = self.pos[i];
+            let (p, v) = (self.pos[i], self.vel[i]);
             top_team.clear();
-            self.grids[team].k_nearest(&self.arena, p, i as u32, &self.alive, r2, &mut top_team);
-            let base = slots.start;
-            for (s, (d2, j)) in top_team.iter().enumerate() {
-                self.nbr[base + s] = j;
-                self.nbr_d2[base + s] = d2;
-            }
+            self.grids[team].k_nearest(&arena, p, i as u32, |_| true, r2, &mut top_team);
+            top_enemy.clear();
             if adversarial {
-                top_enemy.clear();
-                self.grids[1 - team].k_nearest(
-                    &self.arena,
-                    p,
-                    NONE,
-                    &self.alive,
-                    r2,
-                    &mut top_enemy,
-                );
-                for (s, (d2, j)) in top_enemy.iter().enumerate() {
-                    self.nbr[base + k_team + s] = j;
-                    self.nbr_d2[base + k_team + s] = d2;
-                }
+                self.grids[1 - team].k_nearest(&arena, p, NONE, |_| true, r2, &mut top_enemy);
             }
-            let v = self.vel[i];
-            o[0] = p.x as f32;
-            o[1] = p.y as f32;
-            o[2] = v.x as f32;
-            o[3] = v.y as f32;
-            for s in 0..n_h {
-                let j = self.nbr[base + s];
-                if j == NONE {
-                    continue;
-                }
-                let dp = self.arena.delta(p, self.pos[j as usize]);
+            let (own, slots) = o.split_at_mut(4);
+            own.copy_from_slice(&[p.x as f32, p.y as f32, v.x as f32, v.y as f32]);
+            let found = top_team
+                .iter()
+                .enumerate()
+                .chain(top_enemy.iter().enumerate().map(|(s, e)| (k_team + s, e)));
+            for (s, (d2, j)) in found {
+                nbr[s] = j;
+                dist[s] = d2.sqrt();
+                let dp = arena.delta(p, self.pos[j as usize]);
                 let dv = self.vel[j as usize] - v;
-                let e = &mut o[4 + 4 * s..8 + 4 * s];
-                e[0] = dp.x as f32;
-                e[1] = dp.y as f32;
-                e[2] = dv.x as f32;
-                e[3] = dv.y as f32;
+                slots[4 * s..4 * s + 4].copy_from_slice(&[
+                    dp.x as f32,
+                    dp.y as f32,
+                    dv.x as f32,
+                    dv.y as f32,
+                ]);
             }
         }
     }
@@ -491,11 +480,11 @@ impl Env {
                 self.cfg.n_h
             };
             let m = crate::metrics::neighbour_metrics(
-                &self.vel,
+                &self.heading,
                 &self.alive,
                 rows,
                 &self.nbr,
-                &self.nbr_d2,
+                &self.nbr_dist,
                 self.cfg.n_h,
                 k_team,
                 d_ref,
@@ -645,9 +634,9 @@ impl Env {
         &self.nbr[i * self.cfg.n_h..(i + 1) * self.cfg.n_h]
     }
 
-    /// Distances² matching [`Env::neighbours`].
-    pub fn neighbour_d2(&self, i: usize) -> &[f64] {
-        &self.nbr_d2[i * self.cfg.n_h..(i + 1) * self.cfg.n_h]
+    /// Distances matching [`Env::neighbours`] (0 for empty slots).
+    pub fn neighbour_distances(&self, i: usize) -> &[f64] {
+        &self.nbr_dist[i * self.cfg.n_h..(i + 1) * self.cfg.n_h]
     }
 
     /// Credited (attacker, victim) pairs of the last step (adversarial).

@@ -167,36 +167,33 @@ impl Leaders {
     }
 }
 
-/// The flocking reward of one agent (§7.10, ref form with dead-band): over its observed
-/// neighbours `slots` (with distances² `d2`),
+/// The flocking reward of one agent (§7.10, ref form with dead-band) over its observed
+/// neighbours `slots` at distances `dist`, with unit headings `heading` (v/(‖v‖ + 1e-8)):
 /// `r = −Σ pen(d) − k_alig·‖mean_j v̂_j − v̂_i‖`, 0 without neighbours.
 pub(crate) fn reward(
     params: &FlockingParams,
     i: usize,
     slots: &[u32],
-    d2: &[f64],
-    vel: &[Vec2],
+    dist: &[f64],
+    heading: &[Vec2],
 ) -> f64 {
     let mut penalty = 0.0;
     let mut heading_sum = Vec2::zeros();
     let mut count = 0usize;
-    for (&j, &dd) in slots.iter().zip(d2) {
+    for (&j, &d) in slots.iter().zip(dist) {
         if j == NONE {
             break;
         }
-        let d = dd.sqrt();
         penalty += if d < params.d_ref {
             params.k_repl * (params.d_ref - d - params.dead_band)
         } else {
             params.k_attr * (d - params.d_ref - params.dead_band)
         };
-        let v = vel[j as usize];
-        heading_sum += v / (v.norm() + 1e-8);
+        heading_sum += heading[j as usize];
         count += 1;
     }
     if count == 0 {
         return 0.0;
     }
-    let own = vel[i] / (vel[i].norm() + 1e-8);
-    -penalty - params.k_alig * (heading_sum / count as f64 - own).norm()
+    -penalty - params.k_alig * (heading_sum / count as f64 - heading[i]).norm()
 }

@@ -21,14 +21,15 @@ pub struct NeighbourMetrics {
 }
 
 /// Computes [`NeighbourMetrics`] for the alive agents in `rows` from neighbour slot lists
-/// (`stride` slots per row, of which the first `k_team` are teammates).
+/// (`stride` slots per row, of which the first `k_team` are teammates) with distances `dist`
+/// and unit headings `heading` (so the cosine is a dot product; 0 for a standing agent).
 #[allow(clippy::too_many_arguments)]
 pub fn neighbour_metrics(
-    vel: &[Vec2],
+    heading: &[Vec2],
     alive: &[bool],
     rows: Range<usize>,
     nbr: &[u32],
-    nbr_d2: &[f64],
+    dist: &[f64],
     stride: usize,
     k_team: usize,
     d_ref: Option<f64>,
@@ -40,25 +41,24 @@ pub fn neighbour_metrics(
             continue;
         }
         agents += 1;
-        let vi = vel[i];
-        let (mut cos_sum, mut err_sum, mut hit, mut count) = (0.0, 0.0, 0usize, 0usize);
-        for s in 0..k_team {
-            let j = nbr[i * stride + s];
-            if j == NONE {
-                break;
-            }
-            let vj = vel[j as usize];
-            cos_sum += vi.dot(&vj) / (vi.norm() * vj.norm() + 1e-12);
-            if let Some(d_ref) = d_ref {
-                let e = (nbr_d2[i * stride + s].sqrt() - d_ref).abs();
+        let slots = &nbr[i * stride..i * stride + k_team];
+        let count = slots.iter().take_while(|&&j| j != NONE).count();
+        if count == 0 {
+            continue;
+        }
+        with_nbrs += 1;
+        let cos_sum: f64 = slots[..count]
+            .iter()
+            .map(|&j| heading[i].dot(&heading[j as usize]))
+            .sum();
+        order += cos_sum / count as f64;
+        if let Some(d_ref) = d_ref {
+            let (mut err_sum, mut hit) = (0.0, 0usize);
+            for &d in &dist[i * stride..i * stride + count] {
+                let e = (d - d_ref).abs();
                 err_sum += e;
                 hit += usize::from(e < DISTANCE_METRIC_TOLERANCE);
             }
-            count += 1;
-        }
-        if count > 0 {
-            with_nbrs += 1;
-            order += cos_sum / count as f64;
             err += err_sum / count as f64;
             hits += hit as f64 / count as f64;
         }
@@ -90,20 +90,21 @@ pub fn flocking_metrics(
 ) -> NeighbourMetrics {
     let n = pos.len();
     let alive = vec![true; n];
+    let heading: Vec<Vec2> = vel.iter().map(|v| v / (v.norm() + 1e-8)).collect();
     let mut grid = Grid::new(arena, n);
     grid.rebuild(pos, 0..n as u32);
     let mut nbr = vec![NONE; n * n_h];
-    let mut d2 = vec![0.0; n * n_h];
+    let mut dist = vec![0.0; n * n_h];
     let mut top = TopK::new(n_h);
     for i in 0..n {
         top.clear();
-        grid.k_nearest(arena, pos[i], i as u32, &alive, r_perc * r_perc, &mut top);
-        for (s, (dd, j)) in top.iter().enumerate() {
+        grid.k_nearest(arena, pos[i], i as u32, |_| true, r_perc * r_perc, &mut top);
+        for (s, (d2, j)) in top.iter().enumerate() {
             nbr[i * n_h + s] = j;
-            d2[i * n_h + s] = dd;
+            dist[i * n_h + s] = d2.sqrt();
         }
     }
-    neighbour_metrics(vel, &alive, 0..n, &nbr, &d2, n_h, n_h, Some(d_ref))
+    neighbour_metrics(&heading, &alive, 0..n, &nbr, &dist, n_h, n_h, Some(d_ref))
 }
 
 /// Averages per-step flocking figures over an episode (§8.7: over agents and steps).

@@ -47,27 +47,44 @@ impl TopK {
         self.d2[self.len - 1]
     }
 
+    /// Candidates farther than this (distance²) cannot enter: the K-th best once full, else `r2`.
+    #[inline]
+    pub fn limit(&self, r2: f64) -> f64 {
+        if self.len == self.k && self.k > 0 {
+            self.d2[self.len - 1]
+        } else {
+            r2
+        }
+    }
+
+    /// Offers candidate `j` at distance² `d2` (each candidate at most once per search).
     #[inline]
     pub fn offer(&mut self, d2: f64, j: u32) {
-        if self.k == 0 {
-            return;
-        }
-        if self.full() {
-            let (wd, wj) = (self.d2[self.len - 1], self.idx[self.len - 1]);
+        let mut at = self.len;
+        if at == self.k {
+            if at == 0 {
+                return;
+            }
+            let (wd, wj) = (self.d2[at - 1], self.idx[at - 1]);
             if d2 > wd || (d2 == wd && j > wj) {
                 return;
             }
-            self.len -= 1;
+            at -= 1;
+        } else {
+            self.len += 1;
         }
-        let mut at = self.len;
-        while at > 0 && (self.d2[at - 1] > d2 || (self.d2[at - 1] == d2 && self.idx[at - 1] > j)) {
-            self.d2[at] = self.d2[at - 1];
-            self.idx[at] = self.idx[at - 1];
+        // Insertion: shift worse entries up one slot.
+        while at > 0 {
+            let (pd, pj) = (self.d2[at - 1], self.idx[at - 1]);
+            if pd < d2 || (pd == d2 && pj < j) {
+                break;
+            }
+            self.d2[at] = pd;
+            self.idx[at] = pj;
             at -= 1;
         }
         self.d2[at] = d2;
         self.idx[at] = j;
-        self.len += 1;
     }
 
     pub fn len(&self) -> usize {
@@ -137,7 +154,13 @@ impl Grid {
     #[inline]
     fn coord(&self, x: f64) -> usize {
         // Positions slightly past a spring wall land in the edge cell; `as` saturates NaN to 0.
-        (((x - self.origin) * self.inv_cell).floor().max(0.0) as usize).min(self.n - 1)
+        // Truncation is the floor for t ≥ 0; below 0 (or NaN) it is cell 0 either way.
+        let t = (x - self.origin) * self.inv_cell;
+        if t > 0.0 {
+            (t as usize).min(self.n - 1)
+        } else {
+            0
+        }
     }
 
     /// Rebuilds the grid from the agents `members` at positions `pos` (a counting sort).
@@ -171,56 +194,144 @@ impl Grid {
     }
 
     /// The K nearest members (as configured in `top`) with distance² < `r2`, excluding `skip`
-    /// and members with `alive[j] == false`; results are added to `top` (not cleared here).
+    /// and members for which `accept` is false; results are added to `top` (not cleared here).
+    ///
+    /// Cells are visited in Chebyshev rings around p's cell, nearest ring first; the search
+    /// stops once no unvisited cell can hold a better candidate. Ring offsets are the shortest
+    /// representation of each cell, so the gap bounds below also hold through the periodic seam.
     pub fn k_nearest(
         &self,
         arena: &Arena,
         p: Vec2,
         skip: u32,
-        alive: &[bool],
+        accept: impl Fn(u32) -> bool,
         r2: f64,
         top: &mut TopK,
     ) {
         let n = self.n as i64;
+        let c = self.cell;
         let cx = self.coord(p.x) as i64;
         let cy = self.coord(p.y) as i64;
-        // Distance from p to its own cell's nearest side: every cell of ring ρ ≥ 1 is at least
-        // margin + (ρ − 1)·cell away (also through the periodic seam, since ring offsets are
-        // the shortest representation of each cell).
-        let x0 = self.origin + cx as f64 * self.cell;
-        let y0 = self.origin + cy as f64 * self.cell;
-        let margin = (p.x - x0)
-            .min(x0 + self.cell - p.x)
-            .min(p.y - y0)
-            .min(y0 + self.cell - p.y)
-            .max(0.0);
-        let max_ring = if self.periodic {
-            n / 2
-        } else {
-            cx.max(n - 1 - cx).max(cy).max(n - 1 - cy)
+        let x0 = self.origin + cx as f64 * c;
+        let y0 = self.origin + cy as f64 * c;
+        // Distances from p to its own cell's sides (0 if p lies past a spring wall).
+        let (left, right) = ((p.x - x0).max(0.0), (x0 + c - p.x).max(0.0));
+        let (below, above) = ((p.y - y0).max(0.0), (y0 + c - p.y).max(0.0));
+        // The nearest a cell at offset d along one axis can be.
+        let gap = |d: i64, low: f64, high: f64| match d {
+            0 => 0.0,
+            d if d > 0 => high + (d - 1) as f64 * c,
+            d => low + (-d - 1) as f64 * c,
         };
+        let margin = left.min(right).min(below).min(above);
+        let ((ox_lo, ox_hi), (oy_lo, oy_hi)) = if self.periodic {
+            ((-(n / 2), n - 1 - n / 2), (-(n / 2), n - 1 - n / 2))
+        } else {
+            ((-cx, n - 1 - cx), (-cy, n - 1 - cy))
+        };
+        let max_ring = (-ox_lo).max(ox_hi).max(-oy_lo).max(oy_hi);
         for rho in 0..=max_ring {
             if rho > 0 {
-                let bound = margin + (rho - 1) as f64 * self.cell;
-                let b2 = bound * bound;
-                if b2 >= r2 || (top.full() && top.worst() < b2) {
+                // Every cell of ring ρ is at least margin + (ρ − 1)·cell away.
+                let bound = margin + (rho - 1) as f64 * c;
+                if bound * bound >= top.limit(r2) {
                     break;
                 }
             }
-            self.for_ring(cx, cy, rho, |c| {
-                let (lo, hi) = (self.start[c] as usize, self.start[c + 1] as usize);
-                for at in lo..hi {
-                    let j = self.items[at];
-                    if j == skip || !alive[j as usize] {
-                        continue;
+            let (xlo, xhi) = ((-rho).max(ox_lo), rho.min(ox_hi));
+            for dy in (-rho).max(oy_lo)..=rho.min(oy_hi) {
+                let gy = gap(dy, below, above);
+                if gy * gy >= top.limit(r2) {
+                    continue;
+                }
+                let row = (wrap_index(cy + dy, n) * n) as usize;
+                if dy.abs() == rho {
+                    // A full row of the ring: one or two contiguous runs of cells.
+                    let (a, b) = (cx + xlo, cx + xhi);
+                    if a < 0 {
+                        self.scan(
+                            row + (a + n) as usize,
+                            row + n as usize - 1,
+                            arena,
+                            p,
+                            skip,
+                            &accept,
+                            r2,
+                            top,
+                        );
+                        self.scan(row, row + b as usize, arena, p, skip, &accept, r2, top);
+                    } else if b >= n {
+                        self.scan(
+                            row + a as usize,
+                            row + n as usize - 1,
+                            arena,
+                            p,
+                            skip,
+                            &accept,
+                            r2,
+                            top,
+                        );
+                        self.scan(
+                            row,
+                            row + (b - n) as usize,
+                            arena,
+                            p,
+                            skip,
+                            &accept,
+                            r2,
+                            top,
+                        );
+                    } else {
+                        self.scan(
+                            row + a as usize,
+                            row + b as usize,
+                            arena,
+                            p,
+                            skip,
+                            &accept,
+                            r2,
+                            top,
+                        );
                     }
-                    let d = arena.delta(p, self.pts[at]);
-                    let d2 = d.x * d.x + d.y * d.y;
-                    if d2 < r2 {
-                        top.offer(d2, j);
+                } else {
+                    for dx in [-rho, rho] {
+                        if dx < xlo || dx > xhi {
+                            continue;
+                        }
+                        let gx = gap(dx, left, right);
+                        if gx * gx + gy * gy < top.limit(r2) {
+                            let cell = row + wrap_index(cx + dx, n) as usize;
+                            self.scan(cell, cell, arena, p, skip, &accept, r2, top);
+                        }
                     }
                 }
-            });
+            }
+        }
+    }
+
+    /// Offers every accepted member of cells `first..=last` (consecutive in memory) to `top`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn scan(
+        &self,
+        first: usize,
+        last: usize,
+        arena: &Arena,
+        p: Vec2,
+        skip: u32,
+        accept: &impl Fn(u32) -> bool,
+        r2: f64,
+        top: &mut TopK,
+    ) {
+        let range = self.start[first] as usize..self.start[last + 1] as usize;
+        let mut limit = top.limit(r2);
+        for (q, &j) in self.pts[range.clone()].iter().zip(&self.items[range]) {
+            let d = arena.delta(p, *q);
+            let d2 = d.x * d.x + d.y * d.y;
+            if d2 <= limit && d2 < r2 && j != skip && accept(j) {
+                top.offer(d2, j);
+                limit = top.limit(r2);
+            }
         }
     }
 
@@ -239,9 +350,9 @@ impl Grid {
         let (y_first, y_count) = self.span(p.y, radius);
         let n = self.n as i64;
         for ky in 0..y_count {
-            let cy = (y_first + ky).rem_euclid(n) as usize;
+            let cy = wrap_index(y_first + ky, n) as usize;
             for kx in 0..x_count {
-                let cx = (x_first + kx).rem_euclid(n) as usize;
+                let cx = wrap_index(x_first + kx, n) as usize;
                 let c = cy * self.n + cx;
                 for at in self.start[c] as usize..self.start[c + 1] as usize {
                     let d = arena.delta(p, self.pts[at]);
@@ -259,51 +370,40 @@ impl Grid {
     #[inline]
     fn span(&self, x: f64, r: f64) -> (i64, i64) {
         let n = self.n as i64;
-        let lo = ((x - r - self.origin) * self.inv_cell).floor() as i64;
-        let hi = ((x + r - self.origin) * self.inv_cell).floor() as i64;
+        let lo = floor_i64((x - r - self.origin) * self.inv_cell);
+        let hi = floor_i64((x + r - self.origin) * self.inv_cell);
         if self.periodic {
-            (lo, (hi - lo + 1).min(n))
+            if hi - lo + 1 >= n {
+                (0, n)
+            } else {
+                (lo, hi - lo + 1)
+            }
         } else {
             let (lo, hi) = (lo.max(0), hi.min(n - 1));
             (lo, (hi - lo + 1).max(0))
         }
     }
+}
 
-    /// Visits the cells at Chebyshev ring `rho` around (cx, cy), each cell of the grid exactly
-    /// once over all rings (periodic offsets in [−⌊n/2⌋, n − 1 − ⌊n/2⌋]).
-    #[inline]
-    fn for_ring(&self, cx: i64, cy: i64, rho: i64, mut f: impl FnMut(usize)) {
-        let n = self.n as i64;
-        let (xlo, xhi, ylo, yhi) = if self.periodic {
-            let lo = -(n / 2);
-            let hi = n - 1 - n / 2;
-            (lo.max(-rho), hi.min(rho), lo.max(-rho), hi.min(rho))
-        } else {
-            (
-                (-rho).max(-cx),
-                rho.min(n - 1 - cx),
-                (-rho).max(-cy),
-                rho.min(n - 1 - cy),
-            )
-        };
-        let cell = |dx: i64, dy: i64| -> usize {
-            let x = (cx + dx).rem_euclid(n);
-            let y = (cy + dy).rem_euclid(n);
-            (y * n + x) as usize
-        };
-        for dy in ylo..=yhi {
-            if dy.abs() == rho {
-                for dx in xlo..=xhi {
-                    f(cell(dx, dy));
-                }
-            } else {
-                if -rho >= xlo {
-                    f(cell(-rho, dy));
-                }
-                if rho <= xhi && rho != 0 {
-                    f(cell(rho, dy));
-                }
-            }
-        }
+/// `i mod n` for `i` in (−n, 2n): a compare instead of an integer division.
+#[inline]
+fn wrap_index(i: i64, n: i64) -> i64 {
+    if i < 0 {
+        i + n
+    } else if i >= n {
+        i - n
+    } else {
+        i
+    }
+}
+
+/// ⌊v⌋ without a libm call (x86-64 without SSE4.1 has no rounding instruction).
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v {
+        t - 1
+    } else {
+        t
     }
 }

@@ -64,8 +64,8 @@ impl Frame {
         if let Task::Flocking(f) = &cfg.task {
             let reach = f.d_ref + f.dead_band;
             for i in 0..n {
-                for (&j, &d2) in env.neighbours(i).iter().zip(env.neighbour_d2(i)) {
-                    if j != NONE && (j as usize) > i && d2.sqrt() < reach {
+                for (&j, &d) in env.neighbours(i).iter().zip(env.neighbour_distances(i)) {
+                    if j != NONE && (j as usize) > i && d < reach {
                         links.push((i as u32, j));
                     }
                 }
@@ -174,7 +174,7 @@ fn draw<DB: DrawingBackend>(
         )
         .map_err(|e| draw_err(path, e))?;
     let size = (frame.radius * 1.6).max(h / 45.0);
-    let two_teams = frame.team.iter().any(|&t| t == 1);
+    let two_teams = frame.team.contains(&1);
     let markers = (0..frame.pos.len()).map(|i| {
         let [x, y] = frame.pos[i];
         let [vx, vy] = frame.vel[i];
