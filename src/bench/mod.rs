@@ -1,5 +1,6 @@
 //! `skillgraph bench …`: benchmarks printing one line per figure, `name value unit`.
 
+pub mod graph;
 pub mod marl;
 pub mod sim;
 
@@ -7,6 +8,8 @@ use clap::Subcommand;
 
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
+    /// Graph training time and quality, query latency and batch throughput.
+    Graph(graph::GraphBenchArgs),
     /// Simulator steps/s (single environment, batch, scaling in N).
     Sim(sim::SimBenchArgs),
     /// local-MADDPG episode time, env-steps/s and updates/s.
@@ -15,6 +18,7 @@ pub enum BenchCommand {
 
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
     match command {
+        BenchCommand::Graph(args) => graph::run(args),
         BenchCommand::Sim(args) => sim::run(args),
         BenchCommand::Marl(args) => marl::run(args),
     }

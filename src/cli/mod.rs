@@ -1,6 +1,7 @@
 //! The command line: one submodule per command group. `main.rs` parses and calls [`run`].
 //! Input errors exit with code 2 and a one-line message naming the field; other failures exit 1.
 
+pub mod graph;
 pub mod sim;
 pub mod skill;
 
@@ -26,6 +27,13 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Train and inspect the skill graph.
+    Graph {
+        #[command(subcommand)]
+        command: graph::GraphCommand,
+    },
+    /// Rank the skills for an environment + task and decide select / blend / refine.
+    Query(graph::QueryCommand),
     /// Swarm simulator: run episodes and render snapshots.
     Sim {
         #[command(subcommand)]
@@ -46,6 +54,8 @@ pub enum Command {
 /// Runs a parsed command line and returns the process exit code.
 pub fn run(cli: Cli) -> i32 {
     let result = match cli.command {
+        Command::Graph { command } => graph::run(command),
+        Command::Query(command) => graph::run_query(command),
         Command::Sim { command } => sim::run(command),
         Command::Skill { command } => skill::run(command),
         Command::Bench { command } => crate::bench::run(command),

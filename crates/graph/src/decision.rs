@@ -39,10 +39,16 @@ impl DecisionConfig {
     pub fn validate(&self) -> Result<(), GraphError> {
         let (lo, hi) = (self.alpha_low, self.alpha_high);
         if !(hi.is_finite() && hi > 0.0 && hi < 1.0) {
-            return Err(GraphError::input("alpha_high", "must satisfy 0 < alpha_high < 1"));
+            return Err(GraphError::input(
+                "alpha_high",
+                "must satisfy 0 < alpha_high < 1",
+            ));
         }
         if !(lo.is_finite() && lo > 0.0 && lo < 1.0) {
-            return Err(GraphError::input("alpha_low", "must satisfy 0 < alpha_low < 1"));
+            return Err(GraphError::input(
+                "alpha_low",
+                "must satisfy 0 < alpha_low < 1",
+            ));
         }
         if lo > hi {
             return Err(GraphError::input("alpha_low", "must not exceed alpha_high"));
@@ -96,34 +102,65 @@ pub struct QueryPoint<'a> {
 }
 
 fn fmt(x: f64) -> String {
-    format!("{:.4}", x).trim_end_matches('0').trim_end_matches('.').to_string()
+    format!("{:.4}", x)
+        .trim_end_matches('0')
+        .trim_end_matches('.')
+        .to_string()
 }
 
 /// First feature of the query outside the members' span ± tolerance, described.
 fn outside_span(schema: &Schema, members: &[&SkillSpec], q: &QueryPoint<'_>) -> Option<String> {
-    let check = |names: &[(String, f64)], ranges: &dyn Fn(&SkillSpec) -> &[(f64, f64)], values: &[f64]| {
-        names.iter().enumerate().find_map(|(j, (name, tol))| {
-            let lo = members.iter().map(|m| ranges(m)[j].0).fold(f64::INFINITY, f64::min) - tol;
-            let hi = members.iter().map(|m| ranges(m)[j].1).fold(f64::NEG_INFINITY, f64::max) + tol;
-            let x = values[j];
-            (x < lo || x > hi).then(|| format!("{name} = {} is outside [{}, {}]", fmt(x), fmt(lo), fmt(hi)))
-        })
-    };
-    let env: Vec<(String, f64)> = schema.environment.iter().map(|f| (f.name.clone(), f.tolerance)).collect();
-    let task: Vec<(String, f64)> =
-        schema.families[q.family].features.iter().map(|f| (f.name.clone(), f.tolerance)).collect();
+    let check =
+        |names: &[(String, f64)], ranges: &dyn Fn(&SkillSpec) -> &[(f64, f64)], values: &[f64]| {
+            names.iter().enumerate().find_map(|(j, (name, tol))| {
+                let lo = members
+                    .iter()
+                    .map(|m| ranges(m)[j].0)
+                    .fold(f64::INFINITY, f64::min)
+                    - tol;
+                let hi = members
+                    .iter()
+                    .map(|m| ranges(m)[j].1)
+                    .fold(f64::NEG_INFINITY, f64::max)
+                    + tol;
+                let x = values[j];
+                (x < lo || x > hi)
+                    .then(|| format!("{name} = {} is outside [{}, {}]", fmt(x), fmt(lo), fmt(hi)))
+            })
+        };
+    let env: Vec<(String, f64)> = schema
+        .environment
+        .iter()
+        .map(|f| (f.name.clone(), f.tolerance))
+        .collect();
+    let task: Vec<(String, f64)> = schema.families[q.family]
+        .features
+        .iter()
+        .map(|f| (f.name.clone(), f.tolerance))
+        .collect();
     check(&env, &|m: &SkillSpec| m.env_ranges.as_slice(), q.env)
         .or_else(|| check(&task, &|m: &SkillSpec| m.task_ranges.as_slice(), q.task))
 }
 
 /// Decides select / blend / refine from every skill's total score.
-pub fn decide(schema: &Schema, skills: &[SkillSpec], scores: &[f32], q: &QueryPoint<'_>, cfg: &DecisionConfig) -> Decision {
-    let top = (0..scores.len()).max_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(b.cmp(&a))).unwrap_or(0);
+pub fn decide(
+    schema: &Schema,
+    skills: &[SkillSpec],
+    scores: &[f32],
+    q: &QueryPoint<'_>,
+    cfg: &DecisionConfig,
+) -> Decision {
+    let top = (0..scores.len())
+        .max_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(b.cmp(&a)))
+        .unwrap_or(0);
     let top_score = scores[top] as f64;
     let base = skills[top].name.clone();
     let refine = |reason: String, excluded: Vec<Excluded>| Decision {
         kind: DecisionKind::Refine,
-        skills: vec![Member { skill: base.clone(), weight: 1.0 }],
+        skills: vec![Member {
+            skill: base.clone(),
+            weight: 1.0,
+        }],
         excluded,
         base: base.clone(),
         reason,
@@ -131,21 +168,40 @@ pub fn decide(schema: &Schema, skills: &[SkillSpec], scores: &[f32], q: &QueryPo
     if top_score > cfg.alpha_high {
         return Decision {
             kind: DecisionKind::Select,
-            skills: vec![Member { skill: base.clone(), weight: 1.0 }],
+            skills: vec![Member {
+                skill: base.clone(),
+                weight: 1.0,
+            }],
             excluded: Vec::new(),
             base: base.clone(),
-            reason: format!("top score {} > alpha_high {}", fmt(top_score), fmt(cfg.alpha_high)),
+            reason: format!(
+                "top score {} > alpha_high {}",
+                fmt(top_score),
+                fmt(cfg.alpha_high)
+            ),
         };
     }
     if top_score <= cfg.alpha_low {
-        return refine(format!("top score {} <= alpha_low {}", fmt(top_score), fmt(cfg.alpha_low)), Vec::new());
+        return refine(
+            format!(
+                "top score {} <= alpha_low {}",
+                fmt(top_score),
+                fmt(cfg.alpha_low)
+            ),
+            Vec::new(),
+        );
     }
     if skills[top].family != q.family {
         let fam = &schema.families[skills[top].family].name;
-        return refine(format!("the best skill is a {fam} skill, not one of the queried family"), Vec::new());
+        return refine(
+            format!("the best skill is a {fam} skill, not one of the queried family"),
+            Vec::new(),
+        );
     }
     let mut band: Vec<usize> = (0..scores.len())
-        .filter(|&j| j != top && (scores[j] as f64) > cfg.alpha_low && (scores[j] as f64) <= cfg.alpha_high)
+        .filter(|&j| {
+            j != top && (scores[j] as f64) > cfg.alpha_low && (scores[j] as f64) <= cfg.alpha_high
+        })
         .collect();
     band.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]).then(a.cmp(&b)));
     let t = &skills[top];
@@ -166,20 +222,33 @@ pub fn decide(schema: &Schema, skills: &[SkillSpec], scores: &[f32], q: &QueryPo
             None
         };
         match reason {
-            Some(reason) => excluded.push(Excluded { skill: s.name.clone(), score: scores[j] as f64, reason }),
+            Some(reason) => excluded.push(Excluded {
+                skill: s.name.clone(),
+                score: scores[j] as f64,
+                reason,
+            }),
             None => members.push(j),
         }
     }
     if cfg.span_guard {
         let specs: Vec<&SkillSpec> = members.iter().map(|&j| &skills[j]).collect();
         if let Some(why) = outside_span(schema, &specs, q) {
-            return refine(format!("span guard: {why} of the blend members' classes (an extrapolation)"), excluded);
+            return refine(
+                format!("span guard: {why} of the blend members' classes (an extrapolation)"),
+                excluded,
+            );
         }
     }
     let sum: f64 = members.iter().map(|&j| scores[j] as f64).sum();
     Decision {
         kind: DecisionKind::Blend,
-        skills: members.iter().map(|&j| Member { skill: skills[j].name.clone(), weight: scores[j] as f64 / sum }).collect(),
+        skills: members
+            .iter()
+            .map(|&j| Member {
+                skill: skills[j].name.clone(),
+                weight: scores[j] as f64 / sum,
+            })
+            .collect(),
         excluded,
         base,
         reason: format!(
@@ -203,7 +272,16 @@ mod tests {
     }
 
     fn scores_for(skills: &[SkillSpec], pairs: &[(&str, f32)]) -> Vec<f32> {
-        skills.iter().map(|s| pairs.iter().find(|p| p.0 == s.name).map(|p| p.1).unwrap_or(0.1)).collect()
+        skills
+            .iter()
+            .map(|s| {
+                pairs
+                    .iter()
+                    .find(|p| p.0 == s.name)
+                    .map(|p| p.1)
+                    .unwrap_or(0.1)
+            })
+            .collect()
     }
 
     const ENV: [f64; 2] = [1.0, 6.0];
@@ -212,10 +290,20 @@ mod tests {
     fn select_when_top_score_above_alpha_high() {
         let (schema, skills) = setup();
         let s = scores_for(&skills, &[("floc_3_fixed", 0.97), ("floc_4_fixed", 0.9)]);
-        let q = QueryPoint { env: &ENV, family: 0, task: &[1.0, 0.0, 0.4, 3.0] };
+        let q = QueryPoint {
+            env: &ENV,
+            family: 0,
+            task: &[1.0, 0.0, 0.4, 3.0],
+        };
         let d = decide(&schema, &skills, &s, &q, &DecisionConfig::default());
         assert_eq!(d.kind, DecisionKind::Select);
-        assert_eq!(d.skills, vec![Member { skill: "floc_3_fixed".into(), weight: 1.0 }]);
+        assert_eq!(
+            d.skills,
+            vec![Member {
+                skill: "floc_3_fixed".into(),
+                weight: 1.0
+            }]
+        );
     }
 
     #[test]
@@ -223,9 +311,18 @@ mod tests {
         let (schema, skills) = setup();
         let s = scores_for(
             &skills,
-            &[("floc_3_fixed", 0.93), ("floc_4_fixed", 0.91), ("floc_1_fixed", 0.90), ("floc_5_fixed", 0.88)],
+            &[
+                ("floc_3_fixed", 0.93),
+                ("floc_4_fixed", 0.91),
+                ("floc_1_fixed", 0.90),
+                ("floc_5_fixed", 0.88),
+            ],
         );
-        let q = QueryPoint { env: &ENV, family: 0, task: &[1.0, 0.0, 0.6, 3.0] };
+        let q = QueryPoint {
+            env: &ENV,
+            family: 0,
+            task: &[1.0, 0.0, 0.6, 3.0],
+        };
         let d = decide(&schema, &skills, &s, &q, &DecisionConfig::default());
         assert_eq!(d.kind, DecisionKind::Blend);
         let names: Vec<&str> = d.skills.iter().map(|m| m.skill.as_str()).collect();
@@ -235,17 +332,27 @@ mod tests {
         assert_eq!(d.excluded.len(), 2);
         assert!(d.excluded[0].reason.contains("max_blend"));
         // without the cap every candidate in the band is blended
-        let all = DecisionConfig { max_blend: 10, ..DecisionConfig::default() };
+        let all = DecisionConfig {
+            max_blend: 10,
+            ..DecisionConfig::default()
+        };
         assert_eq!(decide(&schema, &skills, &s, &q, &all).skills.len(), 4);
     }
 
     #[test]
     fn blend_excludes_candidates_with_other_spaces() {
         let (schema, mut skills) = setup();
-        let i = skills.iter().position(|s| s.name == "floc_4_fixed").unwrap();
+        let i = skills
+            .iter()
+            .position(|s| s.name == "floc_4_fixed")
+            .unwrap();
         skills[i].obs_dim = 32;
         let s = scores_for(&skills, &[("floc_3_fixed", 0.93), ("floc_4_fixed", 0.91)]);
-        let q = QueryPoint { env: &ENV, family: 0, task: &[1.0, 0.0, 0.5, 3.0] };
+        let q = QueryPoint {
+            env: &ENV,
+            family: 0,
+            task: &[1.0, 0.0, 0.5, 3.0],
+        };
         let d = decide(&schema, &skills, &s, &q, &DecisionConfig::default());
         assert_eq!(d.skills.len(), 1);
         assert!(d.excluded[0].reason.contains("32/2"), "{:?}", d.excluded);
@@ -256,20 +363,38 @@ mod tests {
         let (schema, skills) = setup();
         // d_ref 1.0 is beyond floc_4's 0.85 + tolerance 0.05
         let s = scores_for(&skills, &[("floc_4_fixed", 0.93), ("floc_2_fixed", 0.92)]);
-        let q = QueryPoint { env: &ENV, family: 0, task: &[1.0, 0.0, 1.0, 3.0] };
+        let q = QueryPoint {
+            env: &ENV,
+            family: 0,
+            task: &[1.0, 0.0, 1.0, 3.0],
+        };
         let d = decide(&schema, &skills, &s, &q, &DecisionConfig::default());
         assert_eq!(d.kind, DecisionKind::Refine);
         assert_eq!(d.base, "floc_4_fixed");
-        assert!(d.reason.contains("d_ref = 1 is outside [0.7, 0.9]"), "{}", d.reason);
-        let off = DecisionConfig { span_guard: false, ..DecisionConfig::default() };
-        assert_eq!(decide(&schema, &skills, &s, &q, &off).kind, DecisionKind::Blend);
+        assert!(
+            d.reason.contains("d_ref = 1 is outside [0.7, 0.9]"),
+            "{}",
+            d.reason
+        );
+        let off = DecisionConfig {
+            span_guard: false,
+            ..DecisionConfig::default()
+        };
+        assert_eq!(
+            decide(&schema, &skills, &s, &q, &off).kind,
+            DecisionKind::Blend
+        );
     }
 
     #[test]
     fn refine_when_top_at_or_below_alpha_low() {
         let (schema, skills) = setup();
         let s = scores_for(&skills, &[("adve_2_fixed", 0.85)]);
-        let q = QueryPoint { env: &ENV, family: 1, task: &[1.0, 0.0, 1.0, 3.0, 0.8] };
+        let q = QueryPoint {
+            env: &ENV,
+            family: 1,
+            task: &[1.0, 0.0, 1.0, 3.0, 0.8],
+        };
         let d = decide(&schema, &skills, &s, &q, &DecisionConfig::default());
         assert_eq!(d.kind, DecisionKind::Refine);
         assert_eq!(d.skills[0].skill, "adve_2_fixed");
@@ -279,9 +404,19 @@ mod tests {
     fn thresholds_are_validated() {
         let bad = [(0.9, 0.95), (1.0, 0.5), (0.9, 0.0), (f64::NAN, 0.5)];
         for (hi, lo) in bad {
-            let c = DecisionConfig { alpha_high: hi, alpha_low: lo, ..DecisionConfig::default() };
+            let c = DecisionConfig {
+                alpha_high: hi,
+                alpha_low: lo,
+                ..DecisionConfig::default()
+            };
             assert!(c.validate().is_err(), "{hi} {lo}");
         }
-        DecisionConfig { alpha_high: 0.9, alpha_low: 0.9, ..DecisionConfig::default() }.validate().unwrap();
+        DecisionConfig {
+            alpha_high: 0.9,
+            alpha_low: 0.9,
+            ..DecisionConfig::default()
+        }
+        .validate()
+        .unwrap();
     }
 }

@@ -57,7 +57,11 @@ pub struct EncoderConfig {
 impl Default for EncoderConfig {
     /// SPEC §4: 3 hidden layers of 256, embedding dimension 96, tanh (ref).
     fn default() -> Self {
-        EncoderConfig { hidden: vec![256, 256, 256], dim: 96, activation: Activation::Tanh }
+        EncoderConfig {
+            hidden: vec![256, 256, 256],
+            dim: 96,
+            activation: Activation::Tanh,
+        }
     }
 }
 
@@ -74,8 +78,17 @@ impl Dense {
     /// PyTorch's default init: W, b ~ U(−1/√fan_in, 1/√fan_in), from the seeded RNG.
     pub fn init(in_dim: usize, out_dim: usize, rng: &mut ChaCha8Rng) -> Dense {
         let bound = 1.0 / (in_dim as f32).sqrt();
-        let mut u = |n: usize| (0..n).map(|_| rng.random_range(-bound..bound)).collect::<Vec<f32>>();
-        Dense { in_dim, out_dim, weight: u(in_dim * out_dim), bias: u(out_dim) }
+        let mut u = |n: usize| {
+            (0..n)
+                .map(|_| rng.random_range(-bound..bound))
+                .collect::<Vec<f32>>()
+        };
+        Dense {
+            in_dim,
+            out_dim,
+            weight: u(in_dim * out_dim),
+            bias: u(out_dim),
+        }
     }
 }
 
@@ -84,7 +97,9 @@ pub fn init_layers(in_dim: usize, cfg: &EncoderConfig, rng: &mut ChaCha8Rng) -> 
     let mut dims = vec![in_dim];
     dims.extend(&cfg.hidden);
     dims.push(cfg.dim);
-    dims.windows(2).map(|w| Dense::init(w[0], w[1], rng)).collect()
+    dims.windows(2)
+        .map(|w| Dense::init(w[0], w[1], rng))
+        .collect()
 }
 
 /// The trainable form: candle variables, one (weight, bias) pair per layer.
@@ -94,7 +109,11 @@ pub struct TrainableEncoder {
 }
 
 impl TrainableEncoder {
-    pub fn new(layers: &[Dense], activation: Activation, dev: &Device) -> candle_core::Result<Self> {
+    pub fn new(
+        layers: &[Dense],
+        activation: Activation,
+        dev: &Device,
+    ) -> candle_core::Result<Self> {
         let layers = layers
             .iter()
             .map(|l| {
@@ -108,15 +127,24 @@ impl TrainableEncoder {
     }
 
     pub fn vars(&self) -> Vec<Var> {
-        self.layers.iter().flat_map(|(w, b)| [w.clone(), b.clone()]).collect()
+        self.layers
+            .iter()
+            .flat_map(|(w, b)| [w.clone(), b.clone()])
+            .collect()
     }
 
     pub fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
         let mut h = x.clone();
         let last = self.layers.len() - 1;
         for (i, (w, b)) in self.layers.iter().enumerate() {
-            h = h.matmul(&w.as_tensor().t()?)?.broadcast_add(b.as_tensor())?;
-            h = if i == last { h.tanh()? } else { self.activation.apply_tensor(&h)? };
+            h = h
+                .matmul(&w.as_tensor().t()?)?
+                .broadcast_add(b.as_tensor())?;
+            h = if i == last {
+                h.tanh()?
+            } else {
+                self.activation.apply_tensor(&h)?
+            };
         }
         Ok(h)
     }
@@ -164,7 +192,11 @@ impl Encoder {
                 t
             })
             .collect();
-        Encoder { layers, transposed, activation }
+        Encoder {
+            layers,
+            transposed,
+            activation,
+        }
     }
 
     pub fn layers(&self) -> &[Dense] {
@@ -222,7 +254,11 @@ impl Encoder {
                     }
                 }
             }
-            let act = if li == last { Activation::Tanh } else { self.activation };
+            let act = if li == last {
+                Activation::Tanh
+            } else {
+                self.activation
+            };
             y.iter_mut().for_each(|v| *v = act.apply(*v));
             h = y;
         }
@@ -241,8 +277,18 @@ mod tests {
 
     fn tiny() -> Vec<Dense> {
         vec![
-            Dense { in_dim: 2, out_dim: 2, weight: vec![1.0, -1.0, 0.5, 2.0], bias: vec![0.0, 0.1] },
-            Dense { in_dim: 2, out_dim: 1, weight: vec![1.0, 1.0], bias: vec![-0.2] },
+            Dense {
+                in_dim: 2,
+                out_dim: 2,
+                weight: vec![1.0, -1.0, 0.5, 2.0],
+                bias: vec![0.0, 0.1],
+            },
+            Dense {
+                in_dim: 2,
+                out_dim: 1,
+                weight: vec![1.0, 1.0],
+                bias: vec![-0.2],
+            },
         ]
     }
 
@@ -261,7 +307,11 @@ mod tests {
     #[test]
     fn batch_product_equals_row_by_row() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let cfg = EncoderConfig { hidden: vec![32, 32], dim: 8, activation: Activation::Tanh };
+        let cfg = EncoderConfig {
+            hidden: vec![32, 32],
+            dim: 8,
+            activation: Activation::Tanh,
+        };
         let enc = Encoder::new(init_layers(9, &cfg, &mut rng), cfg.activation);
         let x: Vec<f32> = (0..9 * 10).map(|i| (i as f32 * 0.1).cos()).collect();
         let batch = enc.forward_batch(&x, 10);
@@ -276,11 +326,17 @@ mod tests {
     #[test]
     fn trainable_and_inference_forms_agree() {
         let mut rng = ChaCha8Rng::seed_from_u64(6);
-        let cfg = EncoderConfig { hidden: vec![16], dim: 4, activation: Activation::LeakyRelu };
+        let cfg = EncoderConfig {
+            hidden: vec![16],
+            dim: 4,
+            activation: Activation::LeakyRelu,
+        };
         let layers = init_layers(3, &cfg, &mut rng);
         let t = TrainableEncoder::new(&layers, cfg.activation, &Device::Cpu).unwrap();
         let x = [0.2f32, -0.7, 0.9];
-        let got = t.forward(&Tensor::from_slice(&x, (1, 3), &Device::Cpu).unwrap()).unwrap();
+        let got = t
+            .forward(&Tensor::from_slice(&x, (1, 3), &Device::Cpu).unwrap())
+            .unwrap();
         let got = got.flatten_all().unwrap().to_vec1::<f32>().unwrap();
         let want = Encoder::new(layers, cfg.activation).forward(&x);
         for (a, b) in got.iter().zip(&want) {

@@ -40,7 +40,10 @@ pub enum GraphError {
 
 impl GraphError {
     pub fn input(field: &str, message: impl Into<String>) -> GraphError {
-        GraphError::Input { field: field.to_string(), message: message.into() }
+        GraphError::Input {
+            field: field.to_string(),
+            message: message.into(),
+        }
     }
 
     /// The offending field of an input error.
@@ -54,7 +57,10 @@ impl GraphError {
     /// Prefixes the field of an input error with `outer` (`tasks.x` + `family` → `tasks.x.family`).
     pub fn within(self, outer: &str) -> GraphError {
         match self {
-            GraphError::Input { field, message } => GraphError::Input { field: format!("{outer}.{field}"), message },
+            GraphError::Input { field, message } => GraphError::Input {
+                field: format!("{outer}.{field}"),
+                message,
+            },
             other => other,
         }
     }

@@ -38,7 +38,10 @@ impl ClassValue {
             }
         };
         if !(lo.is_finite() && hi.is_finite()) || lo > hi {
-            return Err(GraphError::input(field, "range must be finite with lo ≤ hi"));
+            return Err(GraphError::input(
+                field,
+                "range must be finite with lo ≤ hi",
+            ));
         }
         Ok((lo, hi))
     }
@@ -116,11 +119,16 @@ pub fn check_skill_name(name: &str) -> Result<(), GraphError> {
     let ok = !name.is_empty()
         && name.len() <= 128
         && !name.starts_with('.')
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
     if ok {
         Ok(())
     } else {
-        Err(GraphError::input("name", "skill names use letters, digits, `_`, `-`, `.` (1–128 characters)"))
+        Err(GraphError::input(
+            "name",
+            "skill names use letters, digits, `_`, `-`, `.` (1–128 characters)",
+        ))
     }
 }
 
@@ -129,14 +137,22 @@ fn resolve_features(
     values: &BTreeMap<String, ClassValue>,
     field: &str,
 ) -> Result<Vec<(f64, f64)>, GraphError> {
-    if let Some(unknown) = values.keys().find(|k| !features.iter().any(|f| &f.name == *k)) {
-        return Err(GraphError::input(&format!("{field}.{unknown}"), "unknown feature"));
+    if let Some(unknown) = values
+        .keys()
+        .find(|k| !features.iter().any(|f| &f.name == *k))
+    {
+        return Err(GraphError::input(
+            &format!("{field}.{unknown}"),
+            "unknown feature",
+        ));
     }
     features
         .iter()
         .map(|f| {
             let name = format!("{field}.{}", f.name);
-            let v = values.get(&f.name).ok_or_else(|| GraphError::input(&name, "missing feature"))?;
+            let v = values
+                .get(&f.name)
+                .ok_or_else(|| GraphError::input(&name, "missing feature"))?;
             v.range(f, &name)
         })
         .collect()
@@ -160,8 +176,12 @@ impl Library {
         let path = dir.join(MANIFEST_FILE);
         let text = std::fs::read_to_string(&path)
             .map_err(|e| GraphError::Library(format!("cannot read {}: {e}", path.display())))?;
-        let lib: Library = serde_json::from_str(&text)
-            .map_err(|e| GraphError::Library(format!("{} is not a valid library manifest: {e}", path.display())))?;
+        let lib: Library = serde_json::from_str(&text).map_err(|e| {
+            GraphError::Library(format!(
+                "{} is not a valid library manifest: {e}",
+                path.display()
+            ))
+        })?;
         if lib.format != LIBRARY_FORMAT || lib.version != LIBRARY_VERSION {
             return Err(GraphError::Library(format!(
                 "{}: format `{}` version {} is not supported (expected `{LIBRARY_FORMAT}` version {LIBRARY_VERSION})",
@@ -199,9 +219,16 @@ impl Library {
             .iter()
             .map(|c| {
                 if !names.insert(("env", c.name.as_str())) {
-                    return Err(GraphError::input(&format!("environments.{}", c.name), "duplicate class"));
+                    return Err(GraphError::input(
+                        &format!("environments.{}", c.name),
+                        "duplicate class",
+                    ));
                 }
-                resolve_features(&self.schema.environment, &c.features, &format!("environments.{}", c.name))
+                resolve_features(
+                    &self.schema.environment,
+                    &c.features,
+                    &format!("environments.{}", c.name),
+                )
             })
             .collect::<Result<Vec<_>, _>>()?;
         let task_classes = self
@@ -212,8 +239,14 @@ impl Library {
                 if !names.insert(("task", c.name.as_str())) {
                     return Err(GraphError::input(&field, "duplicate class"));
                 }
-                let fam = self.schema.family_index(&c.family).map_err(|e| e.within(&field))?;
-                Ok((fam, resolve_features(&self.schema.families[fam].features, &c.features, &field)?))
+                let fam = self
+                    .schema
+                    .family_index(&c.family)
+                    .map_err(|e| e.within(&field))?;
+                Ok((
+                    fam,
+                    resolve_features(&self.schema.families[fam].features, &c.features, &field)?,
+                ))
             })
             .collect::<Result<Vec<_>, GraphError>>()?;
         let mut skill_names = HashSet::new();
@@ -227,14 +260,31 @@ impl Library {
                     return Err(GraphError::input(&field, "duplicate skill name"));
                 }
                 if s.obs_dim == 0 || s.act_dim == 0 {
-                    return Err(GraphError::input(&field, "obs_dim and act_dim must be positive"));
+                    return Err(GraphError::input(
+                        &field,
+                        "obs_dim and act_dim must be positive",
+                    ));
                 }
-                let env_class = self.environments.iter().position(|c| c.name == s.environment).ok_or_else(
-                    || GraphError::input(&format!("{field}.environment"), format!("unknown class `{}`", s.environment)),
-                )?;
-                let task_class = self.tasks.iter().position(|c| c.name == s.task).ok_or_else(|| {
-                    GraphError::input(&format!("{field}.task"), format!("unknown class `{}`", s.task))
-                })?;
+                let env_class = self
+                    .environments
+                    .iter()
+                    .position(|c| c.name == s.environment)
+                    .ok_or_else(|| {
+                        GraphError::input(
+                            &format!("{field}.environment"),
+                            format!("unknown class `{}`", s.environment),
+                        )
+                    })?;
+                let task_class = self
+                    .tasks
+                    .iter()
+                    .position(|c| c.name == s.task)
+                    .ok_or_else(|| {
+                        GraphError::input(
+                            &format!("{field}.task"),
+                            format!("unknown class `{}`", s.task),
+                        )
+                    })?;
                 Ok(SkillSpec {
                     name: s.name.clone(),
                     family: task_classes[task_class].0,
@@ -250,7 +300,11 @@ impl Library {
         if skills.is_empty() {
             return Err(GraphError::input("skills", "the library has no skills"));
         }
-        Ok(Resolved { env_classes, task_classes, skills })
+        Ok(Resolved {
+            env_classes,
+            task_classes,
+            skills,
+        })
     }
 
     /// SHA-256 over what the graph depends on: schema, classes, and each skill's name, classes and
@@ -270,7 +324,15 @@ impl Library {
             skills: self
                 .skills
                 .iter()
-                .map(|s| (s.name.as_str(), s.environment.as_str(), s.task.as_str(), s.obs_dim, s.act_dim))
+                .map(|s| {
+                    (
+                        s.name.as_str(),
+                        s.environment.as_str(),
+                        s.task.as_str(),
+                        s.obs_dim,
+                        s.act_dim,
+                    )
+                })
                 .collect(),
         };
         let bytes = serde_json::to_vec(&canon).expect("library serialises");
@@ -291,13 +353,24 @@ pub(crate) mod tests {
         let lib = shipped();
         assert_eq!(lib.skills.len(), 32);
         let resolved = lib.resolve().unwrap();
-        let floc3 = resolved.skills.iter().find(|s| s.name == "floc_3_fixed").unwrap();
+        let floc3 = resolved
+            .skills
+            .iter()
+            .find(|s| s.name == "floc_3_fixed")
+            .unwrap();
         assert_eq!(floc3.env_ranges, vec![(1.0, 1.0), (5.5, 6.5)]);
         assert_eq!(floc3.task_ranges[2], (0.35, 0.45));
         assert_eq!(floc3.task_ranges[3], (2.5, 3.5));
-        let adve2 = resolved.skills.iter().find(|s| s.name == "adve_2_periodic").unwrap();
+        let adve2 = resolved
+            .skills
+            .iter()
+            .find(|s| s.name == "adve_2_periodic")
+            .unwrap();
         assert_eq!(adve2.env_ranges[0], (0.0, 0.0));
-        assert!((adve2.task_ranges[3].0 - 2.9).abs() < 1e-12 && (adve2.task_ranges[4].1 - 0.31).abs() < 1e-12);
+        assert!(
+            (adve2.task_ranges[3].0 - 2.9).abs() < 1e-12
+                && (adve2.task_ranges[4].1 - 0.31).abs() < 1e-12
+        );
     }
 
     #[test]
@@ -315,12 +388,23 @@ pub(crate) mod tests {
     fn invalid_manifests_name_the_field() {
         let mut lib = shipped();
         lib.skills[1].name = lib.skills[0].name.clone();
-        assert!(lib.resolve().unwrap_err().to_string().contains("duplicate skill name"));
+        assert!(lib
+            .resolve()
+            .unwrap_err()
+            .to_string()
+            .contains("duplicate skill name"));
         let mut lib = shipped();
         lib.skills[0].task = "nope".into();
-        assert!(lib.resolve().unwrap_err().field().unwrap().ends_with(".task"));
+        assert!(lib
+            .resolve()
+            .unwrap_err()
+            .field()
+            .unwrap()
+            .ends_with(".task"));
         let mut lib = shipped();
-        lib.tasks[0].features.insert("d_ref".into(), ClassValue::Range([0.5, 0.4]));
+        lib.tasks[0]
+            .features
+            .insert("d_ref".into(), ClassValue::Range([0.5, 0.4]));
         assert!(lib.resolve().is_err());
     }
 

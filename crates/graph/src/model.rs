@@ -77,7 +77,14 @@ pub struct GraphModel {
 }
 
 fn tensor_names(prefix: &str, layers: usize) -> Vec<(String, String)> {
-    (1..=layers).map(|k| (format!("{prefix}.fc{k}.weight"), format!("{prefix}.fc{k}.bias"))).collect()
+    (1..=layers)
+        .map(|k| {
+            (
+                format!("{prefix}.fc{k}.weight"),
+                format!("{prefix}.fc{k}.bias"),
+            )
+        })
+        .collect()
 }
 
 fn f32_bytes(v: &[f32]) -> Vec<u8> {
@@ -97,16 +104,27 @@ impl GraphModel {
             env_bounds: parts.env_bounds,
             task_bounds: parts.task_bounds,
             stats: parts.stats,
-            quality: Quality { centres_first: 0, skills: 0, all_centres_first: false, min_centre_score: 0.0 },
+            quality: Quality {
+                centres_first: 0,
+                skills: 0,
+                all_centres_first: false,
+                min_centre_score: 0.0,
+            },
             curve: parts.curve,
         };
-        let mut model = GraphModel::assemble(meta, parts.env_layers, parts.task_layers, parts.tables);
+        let mut model =
+            GraphModel::assemble(meta, parts.env_layers, parts.task_layers, parts.tables);
         model.meta.quality = model.measure_quality();
         model.meta.version = model.content_version();
         Ok(model)
     }
 
-    fn assemble(meta: ModelMeta, env_layers: Vec<Dense>, task_layers: Vec<Dense>, tables: Tables) -> GraphModel {
+    fn assemble(
+        meta: ModelMeta,
+        env_layers: Vec<Dense>,
+        task_layers: Vec<Dense>,
+        tables: Tables,
+    ) -> GraphModel {
         let dim = meta.config.encoder.dim;
         let act = meta.config.encoder.activation;
         GraphModel {
@@ -147,37 +165,71 @@ impl GraphModel {
     fn content_version(&self) -> String {
         let mut h = Sha256::new();
         h.update(self.meta.library_fingerprint.as_bytes());
-        for layer in self.env_encoder.layers().iter().chain(self.task_encoder.layers()) {
+        for layer in self
+            .env_encoder
+            .layers()
+            .iter()
+            .chain(self.task_encoder.layers())
+        {
             h.update(f32_bytes(&layer.weight));
             h.update(f32_bytes(&layer.bias));
         }
-        for t in [&self.tables.skills, &self.tables.w_env, &self.tables.d_env, &self.tables.w_task, &self.tables.d_task] {
+        for t in [
+            &self.tables.skills,
+            &self.tables.w_env,
+            &self.tables.d_env,
+            &self.tables.w_task,
+            &self.tables.d_task,
+        ] {
             h.update(f32_bytes(t));
         }
         format!("g{}", &hex::encode(h.finalize())[..12])
     }
 
     fn measure_quality(&self) -> Quality {
-        let centre = |r: &[(f64, f64)]| r.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect::<Vec<f64>>();
+        let centre = |r: &[(f64, f64)]| {
+            r.iter()
+                .map(|(lo, hi)| 0.5 * (lo + hi))
+                .collect::<Vec<f64>>()
+        };
         let mut first = 0;
         let mut min_score = f64::INFINITY;
         for (i, s) in self.meta.skills.iter().enumerate() {
             let scores = self.score_raw(&centre(&s.env_ranges), s.family, &centre(&s.task_ranges));
             let own = scores.total[i];
-            let best = scores.total.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(j, _)| j);
+            let best = scores
+                .total
+                .iter()
+                .enumerate()
+                .max_by(|a, b| a.1.total_cmp(b.1))
+                .map(|(j, _)| j);
             if best == Some(i) && own as f64 >= ALPHA_HIGH {
                 first += 1;
             }
             min_score = min_score.min(own as f64);
         }
         let skills = self.meta.skills.len();
-        Quality { centres_first: first, skills, all_centres_first: first == skills, min_centre_score: min_score }
+        Quality {
+            centres_first: first,
+            skills,
+            all_centres_first: first == skills,
+            min_centre_score: min_score,
+        }
     }
 
     /// Normalised encoder inputs of raw env features (schema order) and a family's task features.
-    pub(crate) fn encode_inputs(&self, env: &[f64], family: usize, task: &[f64]) -> (Vec<f32>, Vec<f32>) {
+    pub(crate) fn encode_inputs(
+        &self,
+        env: &[f64],
+        family: usize,
+        task: &[f64],
+    ) -> (Vec<f32>, Vec<f32>) {
         let b = &self.meta.env_bounds;
-        let env_in = env.iter().enumerate().map(|(j, &x)| b.normalise(j, x) as f32).collect();
+        let env_in = env
+            .iter()
+            .enumerate()
+            .map(|(j, &x)| b.normalise(j, x) as f32)
+            .collect();
         let n_fam = self.layout.family_slots.len();
         let mut task_in = vec![0.0f32; self.layout.input_dim()];
         task_in[family] = 1.0;
@@ -191,7 +243,10 @@ impl GraphModel {
     /// Scores of every skill for raw (un-normalised) features.
     pub fn score_raw(&self, env: &[f64], family: usize, task: &[f64]) -> Scores {
         let (e, t) = self.encode_inputs(env, family, task);
-        self.score_encoded(&self.env_encoder.forward(&e), &self.task_encoder.forward(&t))
+        self.score_encoded(
+            &self.env_encoder.forward(&e),
+            &self.task_encoder.forward(&t),
+        )
     }
 
     /// Scores of every skill for encoded env / task heads: S_e, S_t and S = S_e·S_t.
@@ -210,19 +265,37 @@ impl GraphModel {
         let dim = self.meta.config.encoder.dim;
         let n = self.n_skills();
         let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
-        for (prefix, enc) in [("env_encoder", &self.env_encoder), ("task_encoder", &self.task_encoder)] {
-            for (l, (wn, bn)) in enc.layers().iter().zip(tensor_names(prefix, enc.layers().len())) {
+        for (prefix, enc) in [
+            ("env_encoder", &self.env_encoder),
+            ("task_encoder", &self.task_encoder),
+        ] {
+            for (l, (wn, bn)) in enc
+                .layers()
+                .iter()
+                .zip(tensor_names(prefix, enc.layers().len()))
+            {
                 owned.push((wn, vec![l.out_dim, l.in_dim], f32_bytes(&l.weight)));
                 owned.push((bn, vec![l.out_dim], f32_bytes(&l.bias)));
             }
         }
         let t = &self.tables;
-        for (name, v) in [("skills", &t.skills), ("w_env", &t.w_env), ("d_env", &t.d_env), ("w_task", &t.w_task), ("d_task", &t.d_task)] {
+        for (name, v) in [
+            ("skills", &t.skills),
+            ("w_env", &t.w_env),
+            ("d_env", &t.d_env),
+            ("w_task", &t.w_task),
+            ("d_task", &t.d_task),
+        ] {
             owned.push((name.to_string(), vec![n, dim], f32_bytes(v)));
         }
         let views = owned
             .iter()
-            .map(|(name, shape, data)| Ok((name.clone(), TensorView::new(Dtype::F32, shape.clone(), data)?)))
+            .map(|(name, shape, data)| {
+                Ok((
+                    name.clone(),
+                    TensorView::new(Dtype::F32, shape.clone(), data)?,
+                ))
+            })
             .collect::<Result<Vec<_>, safetensors::SafeTensorError>>()
             .map_err(|e| GraphError::Model(e.to_string()))?;
         let meta = HashMap::from([(META_KEY.to_string(), serde_json::to_string(&self.meta)?)]);
@@ -232,23 +305,37 @@ impl GraphModel {
     /// Parses a buffer written by [`GraphModel::to_bytes`].
     pub fn from_bytes(bytes: &[u8]) -> Result<GraphModel, GraphError> {
         let bad = |m: String| GraphError::Model(m);
-        let (_, header) = SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("not a safetensors model: {e}")))?;
+        let (_, header) = SafeTensors::read_metadata(bytes)
+            .map_err(|e| bad(format!("not a safetensors model: {e}")))?;
         let meta_json = header
             .metadata()
             .as_ref()
             .and_then(|m| m.get(META_KEY))
             .ok_or_else(|| bad(format!("safetensors file has no `{META_KEY}` metadata")))?;
-        let meta: ModelMeta = serde_json::from_str(meta_json).map_err(|e| bad(format!("bad model metadata: {e}")))?;
+        let meta: ModelMeta =
+            serde_json::from_str(meta_json).map_err(|e| bad(format!("bad model metadata: {e}")))?;
         if meta.format != MODEL_FORMAT {
-            return Err(bad(format!("model format `{}` is not `{MODEL_FORMAT}`", meta.format)));
+            return Err(bad(format!(
+                "model format `{}` is not `{MODEL_FORMAT}`",
+                meta.format
+            )));
         }
         let st = SafeTensors::deserialize(bytes).map_err(|e| bad(e.to_string()))?;
         let read = |name: &str, shape: &[usize]| -> Result<Vec<f32>, GraphError> {
-            let t = st.tensor(name).map_err(|_| bad(format!("tensor `{name}` missing")))?;
+            let t = st
+                .tensor(name)
+                .map_err(|_| bad(format!("tensor `{name}` missing")))?;
             if t.dtype() != Dtype::F32 || t.shape() != shape {
-                return Err(bad(format!("tensor `{name}` is {:?} {:?}, expected F32 {shape:?}", t.dtype(), t.shape())));
+                return Err(bad(format!(
+                    "tensor `{name}` is {:?} {:?}, expected F32 {shape:?}",
+                    t.dtype(),
+                    t.shape()
+                )));
             }
-            Ok(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+            Ok(t.data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect())
         };
         let layers = |prefix: &str, in_dim: usize| -> Result<Vec<Dense>, GraphError> {
             let mut dims = vec![in_dim];
@@ -312,6 +399,26 @@ impl GraphModel {
             )));
         }
         Ok(())
+    }
+
+    /// A copy with `n` synthetic skills (random reference-initialised tables, classes cycled from
+    /// this model's skills), for measuring how query cost grows with the library size.
+    pub fn with_synthetic_skills(&self, n: usize, seed: u64) -> GraphModel {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let tables = Tables::init(n, self.meta.config.encoder.dim, &mut rng);
+        let mut meta = self.meta.clone();
+        meta.skills = (0..n)
+            .map(|i| {
+                let mut s = self.meta.skills[i % self.meta.skills.len()].clone();
+                s.name = format!("synthetic_{i}");
+                s
+            })
+            .collect();
+        meta.version = format!("{}-synthetic{n}", self.meta.version);
+        let env = self.env_encoder.layers().to_vec();
+        let task = self.task_encoder.layers().to_vec();
+        GraphModel::assemble(meta, env, task, tables)
     }
 
     /// The hidden activation the encoders use.

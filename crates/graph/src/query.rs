@@ -59,7 +59,11 @@ pub struct ParsedQuery {
 }
 
 impl ParsedQuery {
-    pub fn parse(schema: &Schema, q: &Query, defaults: &DecisionConfig) -> Result<ParsedQuery, GraphError> {
+    pub fn parse(
+        schema: &Schema,
+        q: &Query,
+        defaults: &DecisionConfig,
+    ) -> Result<ParsedQuery, GraphError> {
         let env = Schema::parse_features(&schema.environment, &q.environment, "environment")?;
         let family = schema.family_index(&q.family)?;
         let task = Schema::parse_features(&schema.families[family].features, &q.task, "task")?;
@@ -74,7 +78,13 @@ impl ParsedQuery {
         if top_k == 0 {
             return Err(GraphError::input("top_k", "must be at least 1"));
         }
-        Ok(ParsedQuery { env, family, task, decision, top_k })
+        Ok(ParsedQuery {
+            env,
+            family,
+            task,
+            decision,
+            top_k,
+        })
     }
 }
 
@@ -131,16 +141,30 @@ impl GraphModel {
                 task_score: scores.task[j] as f64,
             })
             .collect();
-        let point = QueryPoint { env: &p.env, family: p.family, task: &p.task };
+        let point = QueryPoint {
+            env: &p.env,
+            family: p.family,
+            task: &p.task,
+        };
         let decision = decide(self.schema(), skills, &scores.total, &point, &p.decision);
-        QueryResult { model_version: self.version().to_string(), ranking, decision }
+        QueryResult {
+            model_version: self.version().to_string(),
+            ranking,
+            decision,
+        }
     }
 
     /// Answers many queries: all are parsed, then encoded together in two matrix products, then
     /// scored in parallel. Each query succeeds or fails on its own.
-    pub fn query_batch(&self, queries: &[Query], defaults: &DecisionConfig) -> Vec<Result<QueryResult, GraphError>> {
-        let parsed: Vec<Result<ParsedQuery, GraphError>> =
-            queries.iter().map(|q| ParsedQuery::parse(self.schema(), q, defaults)).collect();
+    pub fn query_batch(
+        &self,
+        queries: &[Query],
+        defaults: &DecisionConfig,
+    ) -> Vec<Result<QueryResult, GraphError>> {
+        let parsed: Vec<Result<ParsedQuery, GraphError>> = queries
+            .iter()
+            .map(|q| ParsedQuery::parse(self.schema(), q, defaults))
+            .collect();
         let ok: Vec<&ParsedQuery> = parsed.iter().filter_map(|p| p.as_ref().ok()).collect();
         let (env_dim, task_dim) = (self.env_encoder.in_dim(), self.task_encoder.in_dim());
         let mut env_in = Vec::with_capacity(ok.len() * env_dim);
@@ -157,7 +181,10 @@ impl GraphModel {
             .par_iter()
             .enumerate()
             .map(|(i, p)| {
-                let scores = self.score_encoded(&h_env[i * dim..(i + 1) * dim], &h_task[i * dim..(i + 1) * dim]);
+                let scores = self.score_encoded(
+                    &h_env[i * dim..(i + 1) * dim],
+                    &h_task[i * dim..(i + 1) * dim],
+                );
                 self.result(p, &scores)
             })
             .collect();

@@ -11,8 +11,16 @@ use crate::schema::{Bounds, Schema, TaskLayout};
 pub const DEFAULT_SAMPLE_COUNT: usize = 50;
 
 /// Row kinds of a step batch, in order; each kind holds `batch` rows.
-pub const KINDS: [&str; 8] =
-    ["env_pos", "task_pos", "env_soft", "task_soft", "env_wrong_rel", "task_wrong_rel", "env_e2e", "task_e2e"];
+pub const KINDS: [&str; 8] = [
+    "env_pos",
+    "task_pos",
+    "env_soft",
+    "task_soft",
+    "env_wrong_rel",
+    "task_wrong_rel",
+    "env_e2e",
+    "task_e2e",
+];
 
 /// All entity samples of a library with their normalised encoder inputs.
 #[derive(Clone, Debug)]
@@ -30,6 +38,14 @@ pub struct SampleLibrary {
     pub env_bounds: Bounds,
     pub task_bounds: Bounds,
     env_margin_weights: Vec<f64>,
+    env_categorical: Vec<bool>,
+    /// Per family: which union slots it uses and whether each feature is categorical.
+    family_slots: Vec<Vec<usize>>,
+    family_categorical: Vec<Vec<bool>>,
+    /// Normalised class ranges (env: per feature; task: per family feature).
+    env_class_norm: Vec<Vec<(f64, f64)>>,
+    task_class_norm: Vec<Vec<(f64, f64)>>,
+    task_class_family: Vec<usize>,
     /// Per union slot: the margin weight of each family (None = absent from that family).
     slot_weights: Vec<Vec<Option<f64>>>,
     family_margin_weight: f64,
@@ -50,25 +66,57 @@ pub struct SampleLibrary {
     task_pair_rel: Vec<(u32, u32)>,
 }
 
-/// One training step's rows. Entity rows index `[env_used | task_used | skills]`; relation rows
-/// index `[env relations (n_skills) | task relations (n_skills)]`.
+/// How the margin δ of a soft sample from another class is measured.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SoftMargin {
+    /// δ(e, e') between the positive's sample and the soft sample (the reference).
+    Sample,
+    /// δ from the soft sample to the nearest point of the skill's class, the same measure as for
+    /// virtual points, so every soft constraint agrees with the calibration target.
+    Class,
+}
+
+/// How soft samples are drawn: the fraction of virtual points and the margin of real ones.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SoftSampling {
+    pub virtual_fraction: f64,
+    pub margin: SoftMargin,
+}
+
+/// How far beyond the library's normalised bounds virtual soft samples are drawn.
+pub const VIRTUAL_SPAN: f64 = 0.25;
+/// Draws of a virtual sample before falling back to a real outside sample.
+const VIRTUAL_TRIES: usize = 8;
+
+/// One training step's rows. Entity rows index `[env rows | task rows | skills]`, where env rows are
+/// the distinct real samples used followed by the virtual ones (likewise tasks); relation rows index
+/// `[env relations (n_skills) | task relations (n_skills)]`.
 #[derive(Clone, Debug, Default)]
 pub struct StepBatch {
     pub batch: usize,
     pub env_used: Vec<u32>,
     pub task_used: Vec<u32>,
+    /// Encoder inputs of the env rows (`env_used` gathered, then virtual samples), row-major.
+    pub env_inputs: Vec<f32>,
+    pub task_inputs: Vec<f32>,
+    pub virtual_env: usize,
+    pub virtual_task: usize,
     pub head: Vec<u32>,
     pub tail: Vec<u32>,
     pub rel_w: Vec<u32>,
     pub rel_d: Vec<u32>,
     /// δ of each soft row (env soft then task soft), `2 × batch`.
     pub soft_margin: Vec<f32>,
+    /// 1 for soft rows that are virtual points (their δ is the distance to the skill's class and
+    /// their score is fitted to 1 − δ), 0 for real samples of other classes.
+    pub soft_virtual: Vec<f32>,
 }
 
 impl StepBatch {
-    /// Distinct entity samples encoded in this step.
+    /// Distinct entity samples (real and virtual) encoded in this step.
     pub fn distinct_entities(&self) -> usize {
-        self.env_used.len() + self.task_used.len()
+        self.env_used.len() + self.task_used.len() + self.virtual_env + self.virtual_task
     }
 }
 
@@ -94,7 +142,10 @@ struct Used {
 
 impl Used {
     fn new(n: usize) -> Used {
-        Used { slot: vec![u32::MAX; n], list: Vec::new() }
+        Used {
+            slot: vec![u32::MAX; n],
+            list: Vec::new(),
+        }
     }
 
     fn row(&mut self, sample: u32) -> u32 {
@@ -113,7 +164,12 @@ impl Used {
 
 impl SampleLibrary {
     /// Draws `sample_count` samples per class uniformly within the class ranges (seeded).
-    pub fn build(schema: &Schema, resolved: &Resolved, sample_count: usize, rng: &mut ChaCha8Rng) -> SampleLibrary {
+    pub fn build(
+        schema: &Schema,
+        resolved: &Resolved,
+        sample_count: usize,
+        rng: &mut ChaCha8Rng,
+    ) -> SampleLibrary {
         let layout: TaskLayout = schema.task_layout();
         let n_fam = schema.families.len();
         let env_dim = schema.environment.len();
@@ -146,15 +202,36 @@ impl SampleLibrary {
                 task_family.push(*fam);
             }
         }
-        let env_bounds = Bounds::fit(env_dim, env_raw.iter().map(|r| (r.clone(), vec![true; env_dim])));
-        let task_bounds = Bounds::fit(n_slots, task_raw.iter().cloned().zip(task_present.iter().cloned()));
-        let env_norm: Vec<Vec<f64>> =
-            env_raw.iter().map(|r| r.iter().enumerate().map(|(j, &x)| env_bounds.normalise(j, x)).collect()).collect();
+        let env_bounds = Bounds::fit(
+            env_dim,
+            env_raw.iter().map(|r| (r.clone(), vec![true; env_dim])),
+        );
+        let task_bounds = Bounds::fit(
+            n_slots,
+            task_raw.iter().cloned().zip(task_present.iter().cloned()),
+        );
+        let env_norm: Vec<Vec<f64>> = env_raw
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .map(|(j, &x)| env_bounds.normalise(j, x))
+                    .collect()
+            })
+            .collect();
         let task_norm: Vec<Vec<f64>> = task_raw
             .iter()
             .zip(&task_present)
             .map(|(r, p)| {
-                (0..n_slots).map(|j| if p[j] { task_bounds.normalise(j, r[j]) } else { 0.0 }).collect()
+                (0..n_slots)
+                    .map(|j| {
+                        if p[j] {
+                            task_bounds.normalise(j, r[j])
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect()
             })
             .collect();
         let env_input = env_norm.iter().flatten().map(|&x| x as f32).collect();
@@ -162,7 +239,9 @@ impl SampleLibrary {
             .iter()
             .zip(&task_family)
             .flat_map(|(r, &f)| {
-                (0..n_fam).map(move |k| if k == f { 1.0 } else { 0.0 }).chain(r.iter().map(|&x| x as f32))
+                (0..n_fam)
+                    .map(move |k| if k == f { 1.0 } else { 0.0 })
+                    .chain(r.iter().map(|&x| x as f32))
             })
             .collect();
 
@@ -179,6 +258,34 @@ impl SampleLibrary {
             })
             .collect();
 
+        let env_class_norm = resolved
+            .env_classes
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .map(|(j, &(lo, hi))| {
+                        (env_bounds.normalise(j, lo), env_bounds.normalise(j, hi))
+                    })
+                    .collect()
+            })
+            .collect();
+        let task_class_norm = resolved
+            .task_classes
+            .iter()
+            .map(|(f, r)| {
+                r.iter()
+                    .enumerate()
+                    .map(|(j, &(lo, hi))| {
+                        let slot = layout.family_slots[*f][j];
+                        (
+                            task_bounds.normalise(slot, lo),
+                            task_bounds.normalise(slot, hi),
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
         let skill_env_class: Vec<usize> = resolved.skills.iter().map(|s| s.env_class).collect();
         let skill_task_class: Vec<usize> = resolved.skills.iter().map(|s| s.task_class).collect();
         let positives = |class_of: &[usize], skill_class: &[usize]| -> Vec<(u32, u32)> {
@@ -194,14 +301,24 @@ impl SampleLibrary {
         };
         let outside = |class_of: &[usize], n_classes: usize| -> Vec<Vec<u32>> {
             (0..n_classes)
-                .map(|c| (0..class_of.len()).filter(|&e| class_of[e] != c).map(|e| e as u32).collect())
+                .map(|c| {
+                    (0..class_of.len())
+                        .filter(|&e| class_of[e] != c)
+                        .map(|e| e as u32)
+                        .collect()
+                })
                 .collect()
         };
         let n_skills = resolved.skills.len();
         let mut pair_rel = |n: usize| -> Vec<(u32, u32)> {
             let pairs = if n > 1 { n * (n - 1) } else { 0 };
             (0..pairs)
-                .map(|_| (rng.random_range(0..n_skills) as u32, rng.random_range(0..n_skills) as u32))
+                .map(|_| {
+                    (
+                        rng.random_range(0..n_skills) as u32,
+                        rng.random_range(0..n_skills) as u32,
+                    )
+                })
                 .collect()
         };
         let env_pair_rel = pair_rel(env_raw.len());
@@ -223,6 +340,20 @@ impl SampleLibrary {
             env_bounds,
             task_bounds,
             env_margin_weights: schema.environment.iter().map(|f| f.margin_weight).collect(),
+            env_categorical: schema
+                .environment
+                .iter()
+                .map(|f| f.categories.is_some())
+                .collect(),
+            family_categorical: schema
+                .families
+                .iter()
+                .map(|f| f.features.iter().map(|x| x.categories.is_some()).collect())
+                .collect(),
+            family_slots: layout.family_slots.clone(),
+            env_class_norm,
+            task_class_norm,
+            task_class_family: resolved.task_classes.iter().map(|(f, _)| *f).collect(),
             slot_weights,
             family_margin_weight: schema.family_margin_weight,
             env_norm,
@@ -244,21 +375,37 @@ impl SampleLibrary {
 
     /// Environment margin δ(e, e') = Σ k_j |p_j − p'_j| / Σ k_j on normalised features (SPEC §3.3).
     pub fn env_margin(&self, a: usize, b: usize) -> f64 {
-        weighted_distance(&self.env_norm[a], &self.env_norm[b], &self.env_margin_weights)
+        self.env_margin_of(&self.env_norm[a], &self.env_norm[b])
+    }
+
+    fn env_margin_of(&self, a: &[f64], b: &[f64]) -> f64 {
+        weighted_distance(a, b, &self.env_margin_weights)
     }
 
     /// Task margin δ(t, t'): within a family Σ k_j|Δp_j| / (k_family + Σ k_j) (the reference's
     /// weights); across families the mismatch adds k_family and every feature only one family has
     /// counts as maximally different, so unrelated families are a full margin apart.
     pub fn task_margin(&self, a: usize, b: usize) -> f64 {
-        let (fa, fb) = (self.task_family[a], self.task_family[b]);
-        let mut num = if fa == fb { 0.0 } else { self.family_margin_weight };
+        self.task_margin_of(
+            &self.task_norm[a],
+            self.task_family[a],
+            &self.task_norm[b],
+            self.task_family[b],
+        )
+    }
+
+    fn task_margin_of(&self, a: &[f64], fa: usize, b: &[f64], fb: usize) -> f64 {
+        let mut num = if fa == fb {
+            0.0
+        } else {
+            self.family_margin_weight
+        };
         let mut den = self.family_margin_weight;
         for (slot, weights) in self.slot_weights.iter().enumerate() {
             match (weights[fa], weights[fb]) {
                 (Some(ka), Some(kb)) => {
                     let k = ka.max(kb);
-                    num += k * (self.task_norm[a][slot] - self.task_norm[b][slot]).abs();
+                    num += k * (a[slot] - b[slot]).abs();
                     den += k;
                 }
                 (Some(k), None) | (None, Some(k)) => {
@@ -275,98 +422,262 @@ impl SampleLibrary {
         }
     }
 
-    /// Draws one step's rows: `batch` of each of the eight [`KINDS`]; soft samples (and so their
-    /// margins) are redrawn at every call.
-    pub fn step_batch(&self, batch: usize, rng: &mut ChaCha8Rng) -> StepBatch {
-        let n = self.n_skills as u32;
-        let mut env = Used::new(self.n_env());
-        let mut task = Used::new(self.n_task());
-        // Entity rows are finalised once the used sets are known: encode as tagged ids first.
+    /// A virtual environment point: a random sample's categorical features with every numeric
+    /// feature drawn uniformly in the normalised bounds widened by [`VIRTUAL_SPAN`]; `None` when
+    /// the draws keep landing inside `class`.
+    fn virtual_env(&self, class: usize, rng: &mut ChaCha8Rng) -> Option<Vec<f64>> {
+        (0..VIRTUAL_TRIES).find_map(|_| {
+            let mut p = self.env_norm[rng.random_range(0..self.n_env())].clone();
+            for (j, x) in p.iter_mut().enumerate() {
+                if !self.env_categorical[j] {
+                    *x = rng.random_range(-VIRTUAL_SPAN..1.0 + VIRTUAL_SPAN);
+                }
+            }
+            let inside = p
+                .iter()
+                .zip(&self.env_class_norm[class])
+                .all(|(x, (lo, hi))| x >= lo && x <= hi);
+            (!inside).then_some(p)
+        })
+    }
+
+    /// A virtual task point of a random family (see [`Self::virtual_env`]).
+    fn virtual_task(&self, class: usize, rng: &mut ChaCha8Rng) -> Option<(Vec<f64>, usize)> {
+        (0..VIRTUAL_TRIES).find_map(|_| {
+            let src = rng.random_range(0..self.n_task());
+            let fam = self.task_family[src];
+            let mut p = self.task_norm[src].clone();
+            for (j, &slot) in self.family_slots[fam].iter().enumerate() {
+                if !self.family_categorical[fam][j] {
+                    p[slot] = rng.random_range(-VIRTUAL_SPAN..1.0 + VIRTUAL_SPAN);
+                }
+            }
+            let inside = self.task_class_family[class] == fam
+                && self.family_slots[fam]
+                    .iter()
+                    .zip(&self.task_class_norm[class])
+                    .all(|(&slot, (lo, hi))| p[slot] >= *lo && p[slot] <= *hi);
+            (!inside).then_some((p, fam))
+        })
+    }
+
+    /// Margin of a virtual env point from a class: the weighted distance to the class box.
+    fn env_class_margin(&self, p: &[f64], class: usize) -> f64 {
+        let d: Vec<f64> = p
+            .iter()
+            .zip(&self.env_class_norm[class])
+            .map(|(&x, &r)| box_distance(x, r))
+            .collect();
+        weighted_distance(&d, &vec![0.0; d.len()], &self.env_margin_weights)
+    }
+
+    /// Margin of a virtual task point from a class: the task margin to the nearest point of the
+    /// class box (other families: a full margin).
+    fn task_class_margin(&self, p: &[f64], family: usize, class: usize) -> f64 {
+        if self.task_class_family[class] != family {
+            return 1.0;
+        }
+        let mut near = p.to_vec();
+        for (&slot, &(lo, hi)) in self.family_slots[family]
+            .iter()
+            .zip(&self.task_class_norm[class])
+        {
+            near[slot] = p[slot].clamp(lo, hi);
+        }
+        self.task_margin_of(p, family, &near, family)
+    }
+
+    fn task_input_of(&self, norm: &[f64], family: usize, out: &mut Vec<f32>) {
+        let n_fam = self.family_slots.len();
+        out.extend((0..n_fam).map(|k| if k == family { 1.0 } else { 0.0 }));
+        out.extend(norm.iter().map(|&x| x as f32));
+    }
+
+    /// Draws one step's rows: `batch` of each of the eight [`KINDS`]. Soft samples (and so their
+    /// margins) are redrawn at every call; a `virtual_fraction` of them are virtual points between
+    /// and around the classes, so the score decays with the margin distance everywhere, not only
+    /// at other classes' samples.
+    pub fn step_batch(&self, batch: usize, soft: SoftSampling, rng: &mut ChaCha8Rng) -> StepBatch {
+        let virtual_fraction = soft.virtual_fraction;
         #[derive(Clone, Copy)]
         enum Ent {
             Env(u32),
             Task(u32),
             Skill(u32),
+            VirtualEnv(u32),
+            VirtualTask(u32),
         }
+        let n = self.n_skills as u32;
+        let mut env = Used::new(self.n_env());
+        let mut task = Used::new(self.n_task());
         let rows = 8 * batch;
-        let mut head = Vec::with_capacity(rows);
-        let mut tail = Vec::with_capacity(rows);
+        let mut ents: Vec<(Ent, Ent)> = Vec::with_capacity(rows);
         let mut rel_w = Vec::with_capacity(rows);
         let mut rel_d = Vec::with_capacity(rows);
         let mut soft_margin = Vec::with_capacity(2 * batch);
-
-        let env_pos: Vec<(u32, u32)> =
-            (0..batch).map(|_| self.env_pos[rng.random_range(0..self.env_pos.len())]).collect();
-        let task_pos: Vec<(u32, u32)> =
-            (0..batch).map(|_| self.task_pos[rng.random_range(0..self.task_pos.len())]).collect();
-        let mut push = |h: Ent, w: u32, d: u32, t: Ent, env: &mut Used, task: &mut Used| {
-            let mut id = |e: Ent| match e {
-                Ent::Env(i) => (0u8, env.row(i)),
-                Ent::Task(i) => (1u8, task.row(i)),
-                Ent::Skill(i) => (2u8, i),
-            };
-            head.push(id(h));
-            tail.push(id(t));
+        let mut soft_virtual = Vec::with_capacity(2 * batch);
+        let mut virtual_env_inputs: Vec<f32> = Vec::new();
+        let mut virtual_task_inputs: Vec<f32> = Vec::new();
+        let (mut n_venv, mut n_vtask) = (0u32, 0u32);
+        let mut push = |h: Ent, w: u32, d: u32, t: Ent| {
+            ents.push((h, t));
             rel_w.push(w);
             rel_d.push(d);
         };
+
+        let env_pos: Vec<(u32, u32)> = (0..batch)
+            .map(|_| self.env_pos[rng.random_range(0..self.env_pos.len())])
+            .collect();
+        let task_pos: Vec<(u32, u32)> = (0..batch)
+            .map(|_| self.task_pos[rng.random_range(0..self.task_pos.len())])
+            .collect();
         for &(e, s) in &env_pos {
-            push(Ent::Env(e), s, s, Ent::Skill(s), &mut env, &mut task);
+            push(Ent::Env(e), s, s, Ent::Skill(s));
         }
         for &(t, s) in &task_pos {
-            push(Ent::Task(t), n + s, n + s, Ent::Skill(s), &mut env, &mut task);
+            push(Ent::Task(t), n + s, n + s, Ent::Skill(s));
         }
         for &(e, s) in &env_pos {
-            let others = &self.env_outside[self.skill_env_class[s as usize]];
+            let class = self.skill_env_class[s as usize];
+            let virt = if rng.random_bool(virtual_fraction) {
+                self.virtual_env(class, rng)
+            } else {
+                None
+            };
+            soft_virtual.push(if virt.is_some() { 1.0 } else { 0.0 });
+            if let Some(p) = virt {
+                soft_margin.push(self.env_class_margin(&p, class) as f32);
+                virtual_env_inputs.extend(p.iter().map(|&x| x as f32));
+                push(Ent::VirtualEnv(n_venv), s, s, Ent::Skill(s));
+                n_venv += 1;
+                continue;
+            }
             // A library with a single class has no outside samples: the soft row degenerates to the
             // positive itself with δ = 0, which the ranking term ignores.
-            let e2 = if others.is_empty() { e } else { others[rng.random_range(0..others.len())] };
-            soft_margin.push(self.env_margin(e as usize, e2 as usize) as f32);
-            push(Ent::Env(e2), s, s, Ent::Skill(s), &mut env, &mut task);
+            let others = &self.env_outside[class];
+            let e2 = if others.is_empty() {
+                e
+            } else {
+                others[rng.random_range(0..others.len())]
+            };
+            soft_margin.push(match soft.margin {
+                SoftMargin::Sample => self.env_margin(e as usize, e2 as usize),
+                SoftMargin::Class => self.env_class_margin(&self.env_norm[e2 as usize], class),
+            } as f32);
+            push(Ent::Env(e2), s, s, Ent::Skill(s));
         }
         for &(t, s) in &task_pos {
-            let others = &self.task_outside[self.skill_task_class[s as usize]];
-            let t2 = if others.is_empty() { t } else { others[rng.random_range(0..others.len())] };
-            soft_margin.push(self.task_margin(t as usize, t2 as usize) as f32);
-            push(Ent::Task(t2), n + s, n + s, Ent::Skill(s), &mut env, &mut task);
+            let class = self.skill_task_class[s as usize];
+            let virt = if rng.random_bool(virtual_fraction) {
+                self.virtual_task(class, rng)
+            } else {
+                None
+            };
+            soft_virtual.push(if virt.is_some() { 1.0 } else { 0.0 });
+            if let Some((p, fam)) = virt {
+                soft_margin.push(self.task_class_margin(&p, fam, class) as f32);
+                self.task_input_of(&p, fam, &mut virtual_task_inputs);
+                push(Ent::VirtualTask(n_vtask), n + s, n + s, Ent::Skill(s));
+                n_vtask += 1;
+                continue;
+            }
+            let others = &self.task_outside[class];
+            let t2 = if others.is_empty() {
+                t
+            } else {
+                others[rng.random_range(0..others.len())]
+            };
+            soft_margin.push(match soft.margin {
+                SoftMargin::Sample => self.task_margin(t as usize, t2 as usize),
+                SoftMargin::Class => self.task_class_margin(
+                    &self.task_norm[t2 as usize],
+                    self.task_family[t2 as usize],
+                    class,
+                ),
+            } as f32);
+            push(Ent::Task(t2), n + s, n + s, Ent::Skill(s));
         }
         for &(e, s) in &env_pos {
-            push(Ent::Env(e), n + s, n + s, Ent::Skill(s), &mut env, &mut task);
+            push(Ent::Env(e), n + s, n + s, Ent::Skill(s));
         }
         for &(t, s) in &task_pos {
-            push(Ent::Task(t), s, s, Ent::Skill(s), &mut env, &mut task);
+            push(Ent::Task(t), s, s, Ent::Skill(s));
         }
         for _ in 0..batch {
             let p = rng.random_range(0..self.env_pair_rel.len());
             let (i, j) = pair(p, self.n_env());
             let (ws, ds) = self.env_pair_rel[p];
-            push(Ent::Env(i as u32), ws, ds, Ent::Env(j as u32), &mut env, &mut task);
+            push(Ent::Env(i as u32), ws, ds, Ent::Env(j as u32));
         }
         for _ in 0..batch {
             let p = rng.random_range(0..self.task_pair_rel.len());
             let (i, j) = pair(p, self.n_task());
             let (ws, ds) = self.task_pair_rel[p];
-            push(Ent::Task(i as u32), n + ws, n + ds, Ent::Task(j as u32), &mut env, &mut task);
+            push(Ent::Task(i as u32), n + ws, n + ds, Ent::Task(j as u32));
         }
+
+        // Rows of the real samples in first-use order, then the virtual ones.
+        let ids: Vec<((u8, u32), (u8, u32))> = ents
+            .iter()
+            .map(|&(h, t)| {
+                let mut id = |e: Ent| match e {
+                    Ent::Env(i) => (0u8, env.row(i)),
+                    Ent::VirtualEnv(i) => (1, i),
+                    Ent::Task(i) => (2, task.row(i)),
+                    Ent::VirtualTask(i) => (3, i),
+                    Ent::Skill(i) => (4, i),
+                };
+                (id(h), id(t))
+            })
+            .collect();
         let env_used = env.finish();
         let task_used = task.finish();
-        let (ne, nt) = (env_used.len() as u32, task_used.len() as u32);
-        let place = |(kind, i): (u8, u32)| match kind {
-            0 => i,
-            1 => ne + i,
-            _ => ne + nt + i,
+        let offsets = {
+            let ne = env_used.len() as u32;
+            let nt = task_used.len() as u32;
+            [
+                0,
+                ne,
+                ne + n_venv,
+                ne + n_venv + nt,
+                ne + n_venv + nt + n_vtask,
+            ]
+        };
+        let place = |(kind, i): (u8, u32)| offsets[kind as usize] + i;
+        let gather = |src: &[f32], dim: usize, rows: &[u32], extra: Vec<f32>| {
+            let mut v = Vec::with_capacity(rows.len() * dim + extra.len());
+            for &r in rows {
+                v.extend_from_slice(&src[r as usize * dim..(r as usize + 1) * dim]);
+            }
+            v.extend(extra);
+            v
         };
         StepBatch {
             batch,
-            head: head.into_iter().map(place).collect(),
-            tail: tail.into_iter().map(place).collect(),
+            head: ids.iter().map(|&(h, _)| place(h)).collect(),
+            tail: ids.iter().map(|&(_, t)| place(t)).collect(),
+            env_inputs: gather(&self.env_input, self.env_dim, &env_used, virtual_env_inputs),
+            task_inputs: gather(
+                &self.task_input,
+                self.task_dim,
+                &task_used,
+                virtual_task_inputs,
+            ),
+            virtual_env: n_venv as usize,
+            virtual_task: n_vtask as usize,
             env_used,
             task_used,
             rel_w,
             rel_d,
             soft_margin,
+            soft_virtual,
         }
     }
+}
+
+/// Distance of `x` from the interval `[lo, hi]` (0 inside).
+fn box_distance(x: f64, (lo, hi): (f64, f64)) -> f64 {
+    (lo - x).max(x - hi).max(0.0)
 }
 
 fn weighted_distance(a: &[f64], b: &[f64], k: &[f64]) -> f64 {
@@ -374,7 +685,12 @@ fn weighted_distance(a: &[f64], b: &[f64], k: &[f64]) -> f64 {
     if den <= 0.0 {
         return 0.0;
     }
-    a.iter().zip(b).zip(k).map(|((x, y), w)| w * (x - y).abs()).sum::<f64>() / den
+    a.iter()
+        .zip(b)
+        .zip(k)
+        .map(|((x, y), w)| w * (x - y).abs())
+        .sum::<f64>()
+        / den
 }
 
 #[cfg(test)]
@@ -385,7 +701,12 @@ mod tests {
 
     fn paper_samples(count: usize) -> SampleLibrary {
         let lib = shipped();
-        SampleLibrary::build(&lib.schema, &lib.resolve().unwrap(), count, &mut ChaCha8Rng::seed_from_u64(7))
+        SampleLibrary::build(
+            &lib.schema,
+            &lib.resolve().unwrap(),
+            count,
+            &mut ChaCha8Rng::seed_from_u64(7),
+        )
     }
 
     #[test]
@@ -400,7 +721,14 @@ mod tests {
         assert_eq!(s.task_pair_rel.len(), 800 * 799);
         assert_eq!(s.env_dim, 2);
         assert_eq!(s.task_dim, 9);
-        let b = s.step_batch(64, &mut ChaCha8Rng::seed_from_u64(1));
+        let b = s.step_batch(
+            64,
+            SoftSampling {
+                virtual_fraction: 0.5,
+                margin: SoftMargin::Class,
+            },
+            &mut ChaCha8Rng::seed_from_u64(1),
+        );
         assert_eq!(b.head.len(), 8 * 64);
         assert_eq!(b.soft_margin.len(), 2 * 64);
         assert!(b.distinct_entities() <= 900);
@@ -416,7 +744,10 @@ mod tests {
             let slots = &lib.schema.task_layout().family_slots[*fam];
             for (j, &(lo, hi)) in ranges.iter().enumerate() {
                 let x = s.task_norm[i][slots[j]];
-                let (a, b) = (s.task_bounds.normalise(slots[j], lo), s.task_bounds.normalise(slots[j], hi));
+                let (a, b) = (
+                    s.task_bounds.normalise(slots[j], lo),
+                    s.task_bounds.normalise(slots[j], hi),
+                );
                 assert!(x >= a - 1e-9 && x <= b + 1e-9);
             }
         }
@@ -451,7 +782,14 @@ mod tests {
     #[test]
     fn soft_samples_come_from_outside_the_positive_class() {
         let s = paper_samples(10);
-        let b = s.step_batch(200, &mut ChaCha8Rng::seed_from_u64(3));
+        let b = s.step_batch(
+            200,
+            SoftSampling {
+                virtual_fraction: 0.0,
+                margin: SoftMargin::Sample,
+            },
+            &mut ChaCha8Rng::seed_from_u64(3),
+        );
         let ne = b.env_used.len() as u32;
         let task_soft_rows = 3 * 200..4 * 200;
         for r in task_soft_rows {
@@ -465,8 +803,22 @@ mod tests {
     #[test]
     fn batches_are_reproducible_by_seed() {
         let s = paper_samples(10);
-        let a = s.step_batch(32, &mut ChaCha8Rng::seed_from_u64(9));
-        let b = s.step_batch(32, &mut ChaCha8Rng::seed_from_u64(9));
+        let a = s.step_batch(
+            32,
+            SoftSampling {
+                virtual_fraction: 0.5,
+                margin: SoftMargin::Class,
+            },
+            &mut ChaCha8Rng::seed_from_u64(9),
+        );
+        let b = s.step_batch(
+            32,
+            SoftSampling {
+                virtual_fraction: 0.5,
+                margin: SoftMargin::Class,
+            },
+            &mut ChaCha8Rng::seed_from_u64(9),
+        );
         assert_eq!(a.head, b.head);
         assert_eq!(a.soft_margin, b.soft_margin);
     }

@@ -44,10 +44,16 @@ impl Feature {
             Ok(x) if x.is_finite() => Ok(x),
             _ => {
                 let known = match &self.categories {
-                    Some(c) => format!(" (one of {})", c.keys().cloned().collect::<Vec<_>>().join(", ")),
+                    Some(c) => format!(
+                        " (one of {})",
+                        c.keys().cloned().collect::<Vec<_>>().join(", ")
+                    ),
                     None => String::new(),
                 };
-                Err(GraphError::input(field, format!("`{label}` is not a finite number{known}")))
+                Err(GraphError::input(
+                    field,
+                    format!("`{label}` is not a finite number{known}"),
+                ))
             }
         }
     }
@@ -100,14 +106,23 @@ fn check_features(features: &[Feature], what: &str) -> Result<(), GraphError> {
             return Err(GraphError::input(&field, "duplicate feature name"));
         }
         if !(f.tolerance.is_finite() && f.tolerance >= 0.0) {
-            return Err(GraphError::input(&field, "tolerance must be a finite number ≥ 0"));
+            return Err(GraphError::input(
+                &field,
+                "tolerance must be a finite number ≥ 0",
+            ));
         }
         if !(f.margin_weight.is_finite() && f.margin_weight >= 0.0) {
-            return Err(GraphError::input(&field, "margin_weight must be a finite number ≥ 0"));
+            return Err(GraphError::input(
+                &field,
+                "margin_weight must be a finite number ≥ 0",
+            ));
         }
         if let Some(c) = &f.categories {
             if c.is_empty() || c.values().any(|v| !v.is_finite()) {
-                return Err(GraphError::input(&field, "categories must map labels to finite codes"));
+                return Err(GraphError::input(
+                    &field,
+                    "categories must map labels to finite codes",
+                ));
             }
         }
     }
@@ -119,30 +134,48 @@ impl Schema {
     pub fn validate(&self) -> Result<(), GraphError> {
         check_features(&self.environment, "schema.environment")?;
         if self.families.is_empty() {
-            return Err(GraphError::input("schema.families", "needs at least one family"));
+            return Err(GraphError::input(
+                "schema.families",
+                "needs at least one family",
+            ));
         }
         let mut seen = HashSet::new();
         for fam in &self.families {
             if fam.name.trim().is_empty() {
-                return Err(GraphError::input("schema.families", "family names must not be empty"));
+                return Err(GraphError::input(
+                    "schema.families",
+                    "family names must not be empty",
+                ));
             }
             if !seen.insert(fam.name.as_str()) {
-                return Err(GraphError::input(&format!("schema.families.{}", fam.name), "duplicate family"));
+                return Err(GraphError::input(
+                    &format!("schema.families.{}", fam.name),
+                    "duplicate family",
+                ));
             }
             check_features(&fam.features, &format!("schema.families.{}", fam.name))?;
         }
         if !(self.family_margin_weight.is_finite() && self.family_margin_weight >= 0.0) {
-            return Err(GraphError::input("schema.family_margin_weight", "must be a finite number ≥ 0"));
+            return Err(GraphError::input(
+                "schema.family_margin_weight",
+                "must be a finite number ≥ 0",
+            ));
         }
         Ok(())
     }
 
     /// Index of a family by name.
     pub fn family_index(&self, name: &str) -> Result<usize, GraphError> {
-        self.families.iter().position(|f| f.name == name).ok_or_else(|| {
-            let known: Vec<&str> = self.families.iter().map(|f| f.name.as_str()).collect();
-            GraphError::input("family", format!("unknown family `{name}` (known: {})", known.join(", ")))
-        })
+        self.families
+            .iter()
+            .position(|f| f.name == name)
+            .ok_or_else(|| {
+                let known: Vec<&str> = self.families.iter().map(|f| f.name.as_str()).collect();
+                GraphError::input(
+                    "family",
+                    format!("unknown family `{name}` (known: {})", known.join(", ")),
+                )
+            })
     }
 
     pub fn task_layout(&self) -> TaskLayout {
@@ -163,7 +196,10 @@ impl Schema {
                     .collect()
             })
             .collect();
-        TaskLayout { slots, family_slots }
+        TaskLayout {
+            slots,
+            family_slots,
+        }
     }
 
     /// Parses a feature vector given positionally or by name (`field` names it in errors).
@@ -194,14 +230,20 @@ impl Schema {
                     .collect()
             }
             FeatureInput::Named(map) => {
-                if let Some(unknown) = map.keys().find(|k| !features.iter().any(|f| &f.name == *k)) {
-                    return Err(GraphError::input(&format!("{field}.{unknown}"), "unknown feature"));
+                if let Some(unknown) = map.keys().find(|k| !features.iter().any(|f| &f.name == *k))
+                {
+                    return Err(GraphError::input(
+                        &format!("{field}.{unknown}"),
+                        "unknown feature",
+                    ));
                 }
                 features
                     .iter()
                     .map(|f| {
                         let name = format!("{field}.{}", f.name);
-                        let v = map.get(&f.name).ok_or_else(|| GraphError::input(&name, "missing feature"))?;
+                        let v = map
+                            .get(&f.name)
+                            .ok_or_else(|| GraphError::input(&name, "missing feature"))?;
                         f.value_of(v, &name)
                     })
                     .collect()
@@ -278,7 +320,10 @@ mod tests {
         let schema = paper();
         schema.validate().unwrap();
         let layout = schema.task_layout();
-        assert_eq!(layout.slots, ["v_max", "v_min", "d_ref", "r_perc", "delta_h", "n_o", "r_atta"]);
+        assert_eq!(
+            layout.slots,
+            ["v_max", "v_min", "d_ref", "r_perc", "delta_h", "n_o", "r_atta"]
+        );
         assert_eq!(layout.family_slots[1], vec![0, 1, 4, 5, 6]);
         assert_eq!(layout.input_dim(), 9);
     }
@@ -287,34 +332,55 @@ mod tests {
     fn categorical_labels_map_to_paper_codes() {
         let schema = paper();
         let env = FeatureInput::Vector(vec![json!("fixed"), json!(6)]);
-        assert_eq!(Schema::parse_features(&schema.environment, &env, "environment").unwrap(), [1.0, 6.0]);
+        assert_eq!(
+            Schema::parse_features(&schema.environment, &env, "environment").unwrap(),
+            [1.0, 6.0]
+        );
         let env = FeatureInput::Named(BTreeMap::from([
             ("boundary".to_string(), json!("periodic")),
             ("length".to_string(), json!(5.5)),
         ]));
-        assert_eq!(Schema::parse_features(&schema.environment, &env, "environment").unwrap(), [0.0, 5.5]);
+        assert_eq!(
+            Schema::parse_features(&schema.environment, &env, "environment").unwrap(),
+            [0.0, 5.5]
+        );
     }
 
     #[test]
     fn wrong_length_nan_strings_and_unknown_names_are_rejected_with_the_field() {
         let schema = paper();
         let fam = &schema.families[0].features;
-        let err = Schema::parse_features(fam, &FeatureInput::numbers(&[1.0, 0.0, 0.4]), "task").unwrap_err();
-        assert!(err.to_string().contains("task") && err.to_string().contains("expected 4"), "{err}");
+        let err = Schema::parse_features(fam, &FeatureInput::numbers(&[1.0, 0.0, 0.4]), "task")
+            .unwrap_err();
+        assert!(
+            err.to_string().contains("task") && err.to_string().contains("expected 4"),
+            "{err}"
+        );
         let nan = FeatureInput::Vector(vec![json!(1), json!(0), json!("NaN"), json!(3)]);
         let err = Schema::parse_features(fam, &nan, "task").unwrap_err();
         assert_eq!(err.field(), Some("task[2]"));
         let named = FeatureInput::Named(BTreeMap::from([("speed".to_string(), json!(1))]));
-        assert_eq!(Schema::parse_features(fam, &named, "task").unwrap_err().field(), Some("task.speed"));
+        assert_eq!(
+            Schema::parse_features(fam, &named, "task")
+                .unwrap_err()
+                .field(),
+            Some("task.speed")
+        );
         assert!(schema.family_index("formation").is_err());
     }
 
     #[test]
     fn normalisation_is_min_max_with_widened_bounds() {
-        let b = Bounds::fit(1, [(vec![2.0], vec![true]), (vec![4.0], vec![true])].into_iter());
+        let b = Bounds::fit(
+            1,
+            [(vec![2.0], vec![true]), (vec![4.0], vec![true])].into_iter(),
+        );
         assert!((b.normalise(0, 3.0) - 0.5).abs() < 1e-9);
         assert!((b.normalise(0, 2.0) - 1e-6 / (2.0 + 2e-6)).abs() < 1e-12);
-        assert!(b.normalise(0, 6.0) > 1.9, "values outside the bounds normalise outside [0, 1]");
+        assert!(
+            b.normalise(0, 6.0) > 1.9,
+            "values outside the bounds normalise outside [0, 1]"
+        );
     }
 
     #[test]

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::encoder::{init_layers, EncoderConfig, TrainableEncoder};
 use crate::library::Library;
 use crate::model::{GraphModel, ModelParts};
-use crate::samples::{SampleLibrary, StepBatch, DEFAULT_SAMPLE_COUNT};
+use crate::samples::{SampleLibrary, SoftMargin, SoftSampling, StepBatch, DEFAULT_SAMPLE_COUNT};
 use crate::transh::{score_rows, Tables};
 use crate::GraphError;
 
@@ -26,7 +26,11 @@ pub struct LossWeights {
 
 impl Default for LossWeights {
     fn default() -> Self {
-        LossWeights { ranking: 1.5, score: 1.5, regular: 0.5 }
+        LossWeights {
+            ranking: 1.5,
+            score: 1.5,
+            regular: 0.5,
+        }
     }
 }
 
@@ -60,6 +64,11 @@ pub struct TrainConfig {
     pub loss_weights: LossWeights,
     /// ε of the orthogonality term ReLU((ŵ·d/‖d‖)² − ε²) (ref: 1e-4).
     pub orth_epsilon: f64,
+    /// Fraction of soft samples drawn as virtual points between and around the classes instead of
+    /// other classes' samples (project choice, docs/decisions.md; 0 = the reference).
+    pub virtual_soft_fraction: f64,
+    /// Margin of real soft samples: per sample pair (reference) or to the skill's class.
+    pub soft_margin: SoftMargin,
     pub early_stop: Option<EarlyStop>,
 }
 
@@ -76,7 +85,12 @@ impl Default for TrainConfig {
             weight_decay: 0.01,
             loss_weights: LossWeights::default(),
             orth_epsilon: 1e-4,
-            early_stop: Some(EarlyStop { check_every: 20, min_rel_improvement: 0.05 }),
+            virtual_soft_fraction: 0.5,
+            soft_margin: SoftMargin::Class,
+            early_stop: Some(EarlyStop {
+                check_every: 20,
+                min_rel_improvement: 0.05,
+            }),
         }
     }
 }
@@ -96,9 +110,21 @@ impl TrainConfig {
             }
         }
         if self.encoder.hidden.iter().any(|&h| h == 0) {
-            return Err(GraphError::input("encoder.hidden", "widths must be positive"));
+            return Err(GraphError::input(
+                "encoder.hidden",
+                "widths must be positive",
+            ));
         }
-        for (field, v) in [("learning_rate", self.learning_rate), ("weight_decay", self.weight_decay)] {
+        if !(0.0..=1.0).contains(&self.virtual_soft_fraction) {
+            return Err(GraphError::input(
+                "virtual_soft_fraction",
+                "must be within [0, 1]",
+            ));
+        }
+        for (field, v) in [
+            ("learning_rate", self.learning_rate),
+            ("weight_decay", self.weight_decay),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(GraphError::input(field, "must be a finite number ≥ 0"));
             }
@@ -113,6 +139,8 @@ pub struct Losses {
     pub total: f64,
     pub ranking: f64,
     pub score: f64,
+    /// Fit of virtual soft samples to S = 1 − δ (0 without virtual samples).
+    pub calibration: f64,
     pub entity: f64,
     pub orth: f64,
 }
@@ -122,6 +150,7 @@ impl Losses {
         self.total += k * o.total;
         self.ranking += k * o.ranking;
         self.score += k * o.score;
+        self.calibration += k * o.calibration;
         self.entity += k * o.entity;
         self.orth += k * o.orth;
     }
@@ -170,7 +199,16 @@ impl Params {
     fn vars(&self) -> Vec<Var> {
         let mut v = self.env.vars();
         v.extend(self.task.vars());
-        v.extend([&self.skills, &self.w_env, &self.d_env, &self.w_task, &self.d_task].map(|x| x.clone()));
+        v.extend(
+            [
+                &self.skills,
+                &self.w_env,
+                &self.d_env,
+                &self.w_task,
+                &self.d_task,
+            ]
+            .map(|x| x.clone()),
+        );
         v
     }
 
@@ -198,16 +236,11 @@ fn step_loss(
     cfg: &TrainConfig,
     dev: &Device,
 ) -> candle_core::Result<(Tensor, Losses)> {
-    let gather = |src: &[f32], dim: usize, rows: &[u32]| {
-        let mut v = Vec::with_capacity(rows.len() * dim);
-        for &r in rows {
-            v.extend_from_slice(&src[r as usize * dim..(r as usize + 1) * dim]);
-        }
-        Tensor::from_vec(v, (rows.len(), dim), dev)
-    };
     // Each distinct sample of the step is encoded once; rows below gather from these blocks.
-    let env_enc = p.env.forward(&gather(&samples.env_input, samples.env_dim, &b.env_used)?)?;
-    let task_enc = p.task.forward(&gather(&samples.task_input, samples.task_dim, &b.task_used)?)?;
+    let block =
+        |inputs: &[f32], dim: usize| Tensor::from_slice(inputs, (inputs.len() / dim, dim), dev);
+    let env_enc = p.env.forward(&block(&b.env_inputs, samples.env_dim)?)?;
+    let task_enc = p.task.forward(&block(&b.task_inputs, samples.task_dim)?)?;
     let entities = Tensor::cat(&[&env_enc, &task_enc, p.skills.as_tensor()], 0)?;
     let w_all = Tensor::cat(&[p.w_env.as_tensor(), p.w_task.as_tensor()], 0)?;
     let d_all = Tensor::cat(&[p.d_env.as_tensor(), p.d_task.as_tensor()], 0)?;
@@ -224,20 +257,30 @@ fn step_loss(
     let neg = s.narrow(0, 4 * n, 4 * n)?;
     let score = ((pos - 1.0)?.sqr()?.mean_all()? + neg.sqr()?.mean_all()?)?;
     let delta = Tensor::from_slice(&b.soft_margin, 2 * n, dev)?;
-    let ranking = (soft - (1.0 - delta)?)?.relu()?.mean_all()?;
+    let virt = Tensor::from_slice(&b.soft_virtual, 2 * n, dev)?;
+    let n_virt: f32 = b.soft_virtual.iter().sum();
+    let gap = (soft - (1.0 - delta)?)?;
+    let ranking =
+        (gap.relu()? * (1.0 - &virt)?)?.sum_all()? / (2.0 * n as f64 - n_virt as f64).max(1.0);
+    let ranking = ranking?;
+    let calibration = ((gap.sqr()? * &virt)?.sum_all()? / (n_virt as f64).max(1.0))?;
     let ent = |x: &Tensor| (row_norms(x)? - 1.0)?.relu()?.mean_all();
     let entity = ((ent(&env_enc)? + ent(&task_enc)?)? + ent(p.skills.as_tensor())?)?;
     let w_hat = w_all.broadcast_div(&row_norms(&w_all)?.unsqueeze(1)?)?;
     let d_hat = d_all.broadcast_div(&row_norms(&d_all)?.unsqueeze(1)?)?;
     let eps2 = cfg.orth_epsilon * cfg.orth_epsilon;
-    let orth = ((w_hat * d_hat)?.sum(1)?.sqr()? - eps2)?.relu()?.mean_all()?;
+    let orth = ((w_hat * d_hat)?.sum(1)?.sqr()? - eps2)?
+        .relu()?
+        .mean_all()?;
     let k = &cfg.loss_weights;
-    let total = (((&ranking * k.ranking)? + (&score * k.score)?)? + ((&entity + &orth)? * k.regular)?)?;
+    let total = (((&ranking * k.ranking)? + ((&score + &calibration)? * k.score)?)?
+        + ((&entity + &orth)? * k.regular)?)?;
     let scalar = |t: &Tensor| t.to_scalar::<f32>().map(f64::from);
     let losses = Losses {
         total: scalar(&total)?,
         ranking: scalar(&ranking)?,
         score: scalar(&score)?,
+        calibration: scalar(&calibration)?,
         entity: scalar(&entity)?,
         orth: scalar(&orth)?,
     };
@@ -261,7 +304,9 @@ pub fn train(
     let env_layers = init_layers(samples.env_dim, &cfg.encoder, &mut rng);
     let task_layers = init_layers(samples.task_dim, &cfg.encoder, &mut rng);
     let tables = Tables::init(n, dim, &mut rng);
-    let var = |v: &[f32]| -> candle_core::Result<Var> { Var::from_tensor(&Tensor::from_slice(v, (n, dim), &dev)?) };
+    let var = |v: &[f32]| -> candle_core::Result<Var> {
+        Var::from_tensor(&Tensor::from_slice(v, (n, dim), &dev)?)
+    };
     let params = Params {
         env: TrainableEncoder::new(&env_layers, cfg.encoder.activation, &dev)?,
         task: TrainableEncoder::new(&task_layers, cfg.encoder.activation, &dev)?,
@@ -273,10 +318,17 @@ pub fn train(
     };
     let mut opt = AdamW::new(
         params.vars(),
-        ParamsAdamW { lr: cfg.learning_rate, weight_decay: cfg.weight_decay, ..ParamsAdamW::default() },
+        ParamsAdamW {
+            lr: cfg.learning_rate,
+            weight_decay: cfg.weight_decay,
+            ..ParamsAdamW::default()
+        },
     )?;
 
-    let build = |params: &Params, curve: Vec<CurvePoint>, stats: RunStats| -> Result<GraphModel, GraphError> {
+    let build = |params: &Params,
+                 curve: Vec<CurvePoint>,
+                 stats: RunStats|
+     -> Result<GraphModel, GraphError> {
         GraphModel::from_parts(ModelParts {
             library,
             config: cfg.clone(),
@@ -290,6 +342,10 @@ pub fn train(
         })
     };
 
+    let soft = SoftSampling {
+        virtual_fraction: cfg.virtual_soft_fraction,
+        margin: cfg.soft_margin,
+    };
     let mut curve: Vec<CurvePoint> = Vec::with_capacity(cfg.iterations);
     let mut distinct_total = 0usize;
     let mut steps = 0usize;
@@ -298,23 +354,40 @@ pub fn train(
         let mut mean = Losses::default();
         let mut distinct = 0;
         for _ in 0..cfg.steps_per_iteration {
-            let batch = samples.step_batch(cfg.batch, &mut rng);
+            let batch = samples.step_batch(cfg.batch, soft, &mut rng);
             distinct = batch.distinct_entities();
             distinct_total += distinct;
             let (loss, terms) = step_loss(&params, &samples, &batch, cfg, &dev)?;
             if !terms.total.is_finite() {
-                return Err(GraphError::Model(format!("loss became {} at iteration {iteration}", terms.total)));
+                return Err(GraphError::Model(format!(
+                    "loss became {} at iteration {iteration}",
+                    terms.total
+                )));
             }
             opt.backward_step(&loss)?;
             mean.add(&terms, 1.0 / cfg.steps_per_iteration as f64);
             steps += 1;
         }
-        curve.push(CurvePoint { iteration, losses: mean });
-        progress(&TrainProgress { iteration, iterations: cfg.iterations, losses: mean, distinct_entities: distinct });
+        curve.push(CurvePoint {
+            iteration,
+            losses: mean,
+        });
+        progress(&TrainProgress {
+            iteration,
+            iterations: cfg.iterations,
+            losses: mean,
+            distinct_entities: distinct,
+        });
         if let Some(es) = &cfg.early_stop {
             let w = es.check_every;
             if iteration % w == 0 && iteration >= 2 * w && iteration < cfg.iterations {
-                let window = |from: usize| curve[from..from + w].iter().map(|c| c.losses.total).sum::<f64>() / w as f64;
+                let window = |from: usize| {
+                    curve[from..from + w]
+                        .iter()
+                        .map(|c| c.losses.total)
+                        .sum::<f64>()
+                        / w as f64
+                };
                 let (prev, last) = (window(curve.len() - 2 * w), window(curve.len() - w));
                 if (prev - last) / prev.abs().max(1e-12) < es.min_rel_improvement {
                     let probe = build(&params, Vec::new(), RunStats::placeholder())?;
@@ -353,12 +426,15 @@ impl RunStats {
     }
 }
 
-/// Writes the loss curve as CSV (`iteration,total,ranking,score,entity,orth`).
+/// Writes the loss curve as CSV (`iteration,total,ranking,score,calibration,entity,orth`).
 pub fn curve_csv(curve: &[CurvePoint]) -> String {
-    let mut s = String::from("iteration,total,ranking,score,entity,orth\n");
+    let mut s = String::from("iteration,total,ranking,score,calibration,entity,orth\n");
     for c in curve {
         let l = &c.losses;
-        s.push_str(&format!("{},{},{},{},{},{}\n", c.iteration, l.total, l.ranking, l.score, l.entity, l.orth));
+        s.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            c.iteration, l.total, l.ranking, l.score, l.calibration, l.entity, l.orth
+        ));
     }
     s
 }
@@ -367,16 +443,42 @@ pub fn curve_csv(curve: &[CurvePoint]) -> String {
 pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), GraphError> {
     use skillgraph_plot::{line_chart, Series};
     let pick = |f: fn(&Losses) -> f64| -> Vec<(f64, f64)> {
-        curve.iter().map(|c| (c.iteration as f64, f(&c.losses))).collect()
+        curve
+            .iter()
+            .map(|c| (c.iteration as f64, f(&c.losses)))
+            .collect()
     };
-    let (total, ranking, score, entity) =
-        (pick(|l| l.total), pick(|l| l.ranking), pick(|l| l.score), pick(|l| l.entity));
+    let (total, ranking, score, entity) = (
+        pick(|l| l.total),
+        pick(|l| l.ranking),
+        pick(|l| l.score),
+        pick(|l| l.entity),
+    );
     let series = [
-        Series { name: "total", points: &total },
-        Series { name: "ranking", points: &ranking },
-        Series { name: "score", points: &score },
-        Series { name: "entity", points: &entity },
+        Series {
+            name: "total",
+            points: &total,
+        },
+        Series {
+            name: "ranking",
+            points: &ranking,
+        },
+        Series {
+            name: "score",
+            points: &score,
+        },
+        Series {
+            name: "entity",
+            points: &entity,
+        },
     ];
-    line_chart(path, "skill-graph training loss", "iteration", "loss", &series, true)
-        .map_err(|e| GraphError::Model(e.to_string()))
+    line_chart(
+        path,
+        "skill-graph training loss",
+        "iteration",
+        "loss",
+        &series,
+        true,
+    )
+    .map_err(|e| GraphError::Model(e.to_string()))
 }

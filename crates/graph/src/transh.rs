@@ -22,14 +22,22 @@ pub fn project(x: &[f32], w_hat: &[f32]) -> Vec<f32> {
 /// Unit vector along `w` (zero stays zero).
 pub fn unit(w: &[f32]) -> Vec<f32> {
     let n = w.iter().map(|x| x * x).sum::<f32>().sqrt();
-    w.iter().map(|x| if n > 0.0 { x / n } else { 0.0 }).collect()
+    w.iter()
+        .map(|x| if n > 0.0 { x / n } else { 0.0 })
+        .collect()
 }
 
 /// S(h, (w, d), t) = exp(−λ ‖h⊥ + d − t⊥‖) for one triple.
 pub fn score(h: &[f32], w: &[f32], d: &[f32], t: &[f32]) -> f32 {
     let w_hat = unit(w);
     let (hp, tp) = (project(h, &w_hat), project(t, &w_hat));
-    let dist = hp.iter().zip(d).zip(&tp).map(|((h, d), t)| (h + d - t).powi(2)).sum::<f32>().sqrt();
+    let dist = hp
+        .iter()
+        .zip(d)
+        .zip(&tp)
+        .map(|((h, d), t)| (h + d - t).powi(2))
+        .sum::<f32>()
+        .sqrt();
     (-LAMBDA * dist).exp()
 }
 
@@ -54,7 +62,13 @@ pub struct Tables {
 }
 
 fn normal_rows(n: usize, dim: usize, rng: &mut ChaCha8Rng) -> Vec<Vec<f64>> {
-    (0..n).map(|_| (0..dim).map(|_| rng.sample::<f64, _>(StandardNormal)).collect()).collect()
+    (0..n)
+        .map(|_| {
+            (0..dim)
+                .map(|_| rng.sample::<f64, _>(StandardNormal))
+                .collect()
+        })
+        .collect()
 }
 
 fn norm(x: &[f64]) -> f64 {
@@ -64,7 +78,10 @@ fn norm(x: &[f64]) -> f64 {
 /// Each row divided by its norm perturbed by [`INIT_NOISE`] (ref): rows of norm ≈ 1.
 fn unit_ish(rows: &mut [Vec<f64>], rng: &mut ChaCha8Rng) {
     for row in rows {
-        let n = norm(row) * (1.0 + INIT_NOISE * rng.sample::<f64, _>(StandardNormal)).abs().max(0.5);
+        let n = norm(row)
+            * (1.0 + INIT_NOISE * rng.sample::<f64, _>(StandardNormal))
+                .abs()
+                .max(0.5);
         row.iter_mut().for_each(|x| *x /= n);
     }
 }
@@ -76,7 +93,8 @@ fn orthogonalise(d: &mut [Vec<f64>], w: &[Vec<f64>], rng: &mut ChaCha8Rng) {
         let a = d.iter().zip(w).map(|(d, w)| d * w).sum::<f64>() / (w_n * w_n);
         d.iter_mut().zip(w).for_each(|(d, w)| *d -= a * w);
         let scale = INIT_NOISE * norm(d) / (d.len() as f64).sqrt();
-        d.iter_mut().for_each(|x| *x += scale * rng.sample::<f64, _>(StandardNormal));
+        d.iter_mut()
+            .for_each(|x| *x += scale * rng.sample::<f64, _>(StandardNormal));
     }
 }
 
@@ -89,7 +107,13 @@ impl Tables {
         let mut w_task = normal_rows(n_skills, dim, rng);
         let mut d_env = normal_rows(n_skills, dim, rng);
         let mut d_task = normal_rows(n_skills, dim, rng);
-        for t in [&mut skills, &mut w_env, &mut w_task, &mut d_env, &mut d_task] {
+        for t in [
+            &mut skills,
+            &mut w_env,
+            &mut w_task,
+            &mut d_env,
+            &mut d_task,
+        ] {
             unit_ish(t, rng);
         }
         orthogonalise(&mut d_env, &w_env, rng);
@@ -118,7 +142,11 @@ impl RelationIndex {
     pub fn new(dim: usize, skills: &[f32], w: &[f32], d: &[f32]) -> RelationIndex {
         let mut w_hat = Vec::with_capacity(w.len());
         let mut c = Vec::with_capacity(w.len());
-        for ((s, w), d) in skills.chunks_exact(dim).zip(w.chunks_exact(dim)).zip(d.chunks_exact(dim)) {
+        for ((s, w), d) in skills
+            .chunks_exact(dim)
+            .zip(w.chunks_exact(dim))
+            .zip(d.chunks_exact(dim))
+        {
             let wh = unit(w);
             let sp = project(s, &wh);
             c.extend(d.iter().zip(&sp).map(|(d, s)| d - s));
@@ -138,7 +166,12 @@ impl RelationIndex {
     /// Scores the encoded head `h` against every skill, writing into `out`.
     pub fn score_all(&self, h: &[f32], out: &mut [f32]) {
         let dim = self.dim;
-        for ((w, c), o) in self.w_hat.chunks_exact(dim).zip(self.c.chunks_exact(dim)).zip(out.iter_mut()) {
+        for ((w, c), o) in self
+            .w_hat
+            .chunks_exact(dim)
+            .zip(self.c.chunks_exact(dim))
+            .zip(out.iter_mut())
+        {
             let a = dot(h, w);
             let mut sq = 0.0f32;
             for k in 0..dim {
@@ -154,7 +187,12 @@ impl RelationIndex {
 pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut acc = [0.0f32; 8];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let tail: f32 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
     for (x, y) in ca.zip(cb) {
         for k in 0..8 {
             acc[k] += x[k] * y[k];
@@ -172,18 +210,35 @@ mod tests {
     #[test]
     fn projection_removes_the_normal_component() {
         // x = (1, 2, 3), w = z axis → (1, 2, 0)
-        assert_eq!(project(&[1.0, 2.0, 3.0], &[0.0, 0.0, 1.0]), vec![1.0, 2.0, 0.0]);
+        assert_eq!(
+            project(&[1.0, 2.0, 3.0], &[0.0, 0.0, 1.0]),
+            vec![1.0, 2.0, 0.0]
+        );
     }
 
     #[test]
     fn score_matches_a_hand_computed_triple() {
         // w = (0, 0, 2) → ŵ = z. h⊥ = (1, 0, 0), t⊥ = (0, 1, 0), d = (0, 0.5, 0):
         // h⊥ + d − t⊥ = (1, −0.5, 0), norm √1.25, S = exp(−3 √1.25) = 0.034_941
-        let s = score(&[1.0, 0.0, 5.0], &[0.0, 0.0, 2.0], &[0.0, 0.5, 0.0], &[0.0, 1.0, -1.0]);
+        let s = score(
+            &[1.0, 0.0, 5.0],
+            &[0.0, 0.0, 2.0],
+            &[0.0, 0.5, 0.0],
+            &[0.0, 1.0, -1.0],
+        );
         assert!((s - (-3.0f32 * 1.25f32.sqrt()).exp()).abs() < 1e-6);
         assert!((s - 0.034_941).abs() < 1e-5);
         // a head that lands exactly on the tail scores 1
-        assert!((score(&[0.0, 1.0, 0.3], &[0.0, 0.0, 1.0], &[0.0, 0.0, 0.0], &[0.0, 1.0, 0.9]) - 1.0).abs() < 1e-6);
+        assert!(
+            (score(
+                &[0.0, 1.0, 0.3],
+                &[0.0, 0.0, 1.0],
+                &[0.0, 0.0, 0.0],
+                &[0.0, 1.0, 0.9]
+            ) - 1.0)
+                .abs()
+                < 1e-6
+        );
     }
 
     #[test]
@@ -192,10 +247,18 @@ mod tests {
         let t = Tables::init(4, 8, &mut rng);
         let dev = Device::Cpu;
         let m = |v: &[f32]| Tensor::from_slice(v, (4, 8), &dev).unwrap();
-        let s = score_rows(&m(&t.skills), &m(&t.w_env), &m(&t.d_env), &m(&t.w_task)).unwrap().to_vec1::<f32>().unwrap();
+        let s = score_rows(&m(&t.skills), &m(&t.w_env), &m(&t.d_env), &m(&t.w_task))
+            .unwrap()
+            .to_vec1::<f32>()
+            .unwrap();
         for r in 0..4 {
             let row = |v: &[f32]| v[r * 8..(r + 1) * 8].to_vec();
-            let e = score(&row(&t.skills), &row(&t.w_env), &row(&t.d_env), &row(&t.w_task));
+            let e = score(
+                &row(&t.skills),
+                &row(&t.w_env),
+                &row(&t.d_env),
+                &row(&t.w_task),
+            );
             assert!((s[r] - e).abs() < 1e-5, "{} vs {}", s[r], e);
         }
     }
@@ -219,7 +282,11 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(226);
         let dim = 96;
         let t = Tables::init(32, dim, &mut rng);
-        let norms: Vec<f32> = t.skills.chunks(dim).map(|r| r.iter().map(|x| x * x).sum::<f32>().sqrt()).collect();
+        let norms: Vec<f32> = t
+            .skills
+            .chunks(dim)
+            .map(|r| r.iter().map(|x| x * x).sum::<f32>().sqrt())
+            .collect();
         let mean = norms.iter().sum::<f32>() / norms.len() as f32;
         assert!((mean - 1.0).abs() < 0.15, "mean row norm {mean}");
         assert!(norms.iter().all(|&n| n > 0.5 && n < 2.0));

@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use skillgraph_graph::decision::DecisionKind;
 use skillgraph_graph::{DecisionConfig, GraphModel, Library, Query, TrainConfig};
 
 fn root() -> PathBuf {
@@ -19,8 +18,13 @@ fn trained() -> &'static GraphModel {
     static MODEL: OnceLock<GraphModel> = OnceLock::new();
     MODEL.get_or_init(|| {
         let t = std::time::Instant::now();
-        let m = skillgraph_graph::train::train(&library(), &TrainConfig::default(), &mut |_| {}).unwrap();
-        eprintln!("trained in {:.1}s: {:?}", t.elapsed().as_secs_f64(), m.meta().stats);
+        let m = skillgraph_graph::train::train(&library(), &TrainConfig::default(), &mut |_| {})
+            .unwrap();
+        eprintln!(
+            "trained in {:.1}s: {:?}",
+            t.elapsed().as_secs_f64(),
+            m.meta().stats
+        );
         m
     })
 }
@@ -43,18 +47,42 @@ fn losses_decrease_during_training() {
 
 #[test]
 fn paper_queries_give_the_expected_decisions() {
-    let text = std::fs::read_to_string(root().join("../shared/acceptance/paper_queries.json")).unwrap();
+    let text =
+        std::fs::read_to_string(root().join("../shared/acceptance/paper_queries.json")).unwrap();
     let cases: serde_json::Value = serde_json::from_str(&text).unwrap();
     let model = trained();
     for case in cases["cases"].as_array().unwrap() {
-        let vec = |k: &str| case[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect::<Vec<_>>();
-        let q = Query::vectors(&vec("environment"), case["family"].as_str().unwrap(), &vec("task"));
+        let vec = |k: &str| {
+            case[k]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect::<Vec<_>>()
+        };
+        let q = Query::vectors(
+            &vec("environment"),
+            case["family"].as_str().unwrap(),
+            &vec("task"),
+        );
         let r = model.query(&q, &DecisionConfig::default()).unwrap();
         let expect = &case["expect"];
         let kind = serde_json::to_value(r.decision.kind).unwrap();
-        let top: Vec<String> = r.ranking.iter().take(5).map(|s| format!("{} {:.3}", s.skill, s.score)).collect();
-        eprintln!("{}: {:?} {:?} {}", case["name"], r.decision.kind, top, r.decision.reason);
-        assert_eq!(kind, expect["decision"], "{}: {:?}", case["name"], r.decision);
+        let top: Vec<String> = r
+            .ranking
+            .iter()
+            .take(5)
+            .map(|s| format!("{} {:.3}", s.skill, s.score))
+            .collect();
+        eprintln!(
+            "{}: {:?} {:?} {}",
+            case["name"], r.decision.kind, top, r.decision.reason
+        );
+        assert_eq!(
+            kind, expect["decision"],
+            "{}: {:?}",
+            case["name"], r.decision
+        );
         if let Some(t) = expect.get("top") {
             assert_eq!(r.ranking[0].skill, t.as_str().unwrap());
         }
@@ -63,7 +91,12 @@ fn paper_queries_give_the_expected_decisions() {
         }
         if let Some(m) = expect.get("members_exactly") {
             let mut got: Vec<&str> = r.decision.skills.iter().map(|m| m.skill.as_str()).collect();
-            let mut want: Vec<&str> = m.as_array().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+            let mut want: Vec<&str> = m
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_str().unwrap())
+                .collect();
             got.sort();
             want.sort();
             assert_eq!(got, want);
@@ -86,7 +119,10 @@ fn model_round_trips_through_safetensors_and_checks_the_library() {
     let back = GraphModel::load(&path, &library()).unwrap();
     assert_eq!(back.version(), model.version());
     let q = Query::vectors(&[1.0, 6.0], "flocking", &[1.0, 0.0, 0.4, 3.0]);
-    assert_eq!(back.query(&q, &DecisionConfig::default()).unwrap(), model.query(&q, &DecisionConfig::default()).unwrap());
+    assert_eq!(
+        back.query(&q, &DecisionConfig::default()).unwrap(),
+        model.query(&q, &DecisionConfig::default()).unwrap()
+    );
     let mut other = library();
     other.skills.pop();
     let err = GraphModel::load(&path, &other).unwrap_err().to_string();

@@ -1,0 +1,368 @@
+//! `skillgraph graph train|plot` and `skillgraph query`: train the skill graph on the library in
+//! `skills/`, keep model versions under `data/models/`, and answer queries from the command line.
+
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::cli::InputError;
+use crate::graph::decision::DecisionKind;
+use crate::graph::encoder::Activation;
+use crate::graph::train::{curve_csv, plot_curve, train, TrainProgress};
+use crate::graph::{
+    DecisionConfig, FeatureInput, GraphError, GraphModel, Library, Query, QueryResult, TrainConfig,
+};
+
+/// Where the library and the models live.
+#[derive(Debug, Clone, Args)]
+pub struct Paths {
+    /// Library directory (manifest + skill weights).
+    #[arg(long, default_value = "skills", env = "SKILLGRAPH_LIBRARY")]
+    pub library: PathBuf,
+    /// Data directory; models are kept in `<data>/models/<version>/`.
+    #[arg(long, default_value = "data", env = "SKILLGRAPH_DATA_DIR")]
+    pub data: PathBuf,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum GraphCommand {
+    /// Train a new graph model version on the library (progress on stderr).
+    Train {
+        #[command(flatten)]
+        paths: Paths,
+        #[command(flatten)]
+        protocol: Protocol,
+    },
+    /// Plot a model's loss curve, and the top-16 scores of a query if one is given.
+    Plot {
+        #[command(flatten)]
+        paths: Paths,
+        /// Output directory for the PNG files.
+        #[arg(long, default_value = ".")]
+        out: PathBuf,
+        #[command(flatten)]
+        query: Option<QueryArgs>,
+    },
+}
+
+/// Overrides of the default training protocol.
+#[derive(Debug, Clone, Args)]
+pub struct Protocol {
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    #[arg(long)]
+    pub batch: Option<usize>,
+    /// Hidden-layer activation of the encoders: tanh (reference), leaky_relu (paper) or relu.
+    #[arg(long, value_parser = parse_activation)]
+    pub activation: Option<Activation>,
+    /// Run every iteration even when the loss has converged.
+    #[arg(long)]
+    pub no_early_stop: bool,
+}
+
+fn parse_activation(s: &str) -> Result<Activation, String> {
+    serde_json::from_value(serde_json::json!(s))
+        .map_err(|_| format!("`{s}` is not one of tanh, leaky_relu, relu"))
+}
+
+impl Protocol {
+    fn config(&self) -> TrainConfig {
+        let mut cfg = TrainConfig::default();
+        if let Some(s) = self.seed {
+            cfg.seed = s;
+        }
+        if let Some(i) = self.iterations {
+            cfg.iterations = i;
+        }
+        if let Some(b) = self.batch {
+            cfg.batch = b;
+        }
+        if let Some(a) = self.activation {
+            cfg.encoder.activation = a;
+        }
+        if self.no_early_stop {
+            cfg.early_stop = None;
+        }
+        cfg
+    }
+}
+
+/// An environment + task query as typed on the command line.
+#[derive(Debug, Clone, Args)]
+pub struct QueryArgs {
+    /// Environment features in schema order, e.g. `1,6` or `fixed,6`, or by name `boundary=fixed,length=6`.
+    #[arg(long = "env", allow_hyphen_values = true)]
+    pub env: String,
+    /// Task family, e.g. `flocking` or `adversarial`.
+    #[arg(long)]
+    pub family: String,
+    /// Task features in the family's paper order, e.g. `1,0,0.4,3`, or by name `d_ref=0.4,…`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub task: String,
+    #[arg(long)]
+    pub alpha_high: Option<f64>,
+    #[arg(long)]
+    pub alpha_low: Option<f64>,
+    /// Most skills blended (default 2).
+    #[arg(long)]
+    pub max_blend: Option<usize>,
+    /// Blend even when the query lies outside the members' class span.
+    #[arg(long)]
+    pub no_span_guard: bool,
+    /// Ranking rows to show (default 32).
+    #[arg(long)]
+    pub top_k: Option<usize>,
+}
+
+/// `skillgraph query`.
+#[derive(Debug, Args)]
+pub struct QueryCommand {
+    #[command(flatten)]
+    pub query: QueryArgs,
+    #[command(flatten)]
+    pub paths: Paths,
+    /// Print the JSON body the HTTP query returns.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Splits `a,b,c` (or `name=value,…`) into feature values; non-numbers stay labels.
+fn features(text: &str) -> FeatureInput {
+    let value = |s: &str| match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() => serde_json::json!(x),
+        _ => serde_json::json!(s.trim()),
+    };
+    let items: Vec<&str> = text.split(',').filter(|s| !s.trim().is_empty()).collect();
+    if items.iter().any(|s| s.contains('=')) {
+        FeatureInput::Named(
+            items
+                .iter()
+                .map(|s| {
+                    let (k, v) = s.split_once('=').unwrap_or((s, ""));
+                    (k.trim().to_string(), value(v))
+                })
+                .collect(),
+        )
+    } else {
+        FeatureInput::Vector(items.iter().map(|s| value(s)).collect())
+    }
+}
+
+impl QueryArgs {
+    pub fn to_query(&self) -> Query {
+        Query {
+            environment: features(&self.env),
+            family: self.family.clone(),
+            task: features(&self.task),
+            alpha_high: self.alpha_high,
+            alpha_low: self.alpha_low,
+            max_blend: self.max_blend,
+            span_guard: self.no_span_guard.then_some(false),
+            top_k: self.top_k,
+        }
+    }
+}
+
+/// Input errors of the graph become exit-code-2 errors naming the field (`--task[2]: …`).
+fn cli_error(err: GraphError) -> anyhow::Error {
+    match err {
+        GraphError::Input { field, message } => {
+            let flag = if field.starts_with("environment") {
+                field.replacen("environment", "--env", 1)
+            } else if field.starts_with("task") || field == "family" {
+                format!("--{field}")
+            } else {
+                format!("--{}", field.replace('_', "-"))
+            };
+            InputError::new(format!("{flag}: {message}")).into()
+        }
+        other => other.into(),
+    }
+}
+
+fn load_library(paths: &Paths) -> anyhow::Result<Library> {
+    Library::load(&paths.library).map_err(|e| InputError::new(format!("--library: {e}")).into())
+}
+
+fn models_dir(paths: &Paths) -> PathBuf {
+    paths.data.join("models")
+}
+
+/// The newest stored model trained on exactly this library, if any.
+pub fn find_model(paths: &Paths, library: &Library) -> anyhow::Result<Option<GraphModel>> {
+    let dir = models_dir(paths);
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Ok(None);
+    };
+    let mut candidates: Vec<(std::time::SystemTime, PathBuf)> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.path().join("model.safetensors"))
+        .filter_map(|p| Some((p.metadata().ok()?.modified().ok()?, p)))
+        .collect();
+    candidates.sort();
+    for (_, path) in candidates.into_iter().rev() {
+        if let Ok(model) = GraphModel::load(&path, library) {
+            return Ok(Some(model));
+        }
+    }
+    Ok(None)
+}
+
+fn progress_bar(iterations: usize) -> ProgressBar {
+    let bar = ProgressBar::new(iterations as u64);
+    bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template(
+            "training graph {bar:30} {pos}/{len} iterations {msg} [{elapsed_precise}]",
+        )
+        .expect("valid template"),
+    );
+    bar
+}
+
+/// Trains a model, stores it with its loss curve (CSV + PNG), and returns it.
+pub fn train_and_store(
+    paths: &Paths,
+    library: &Library,
+    cfg: &TrainConfig,
+) -> anyhow::Result<GraphModel> {
+    let bar = progress_bar(cfg.iterations);
+    let mut report = |p: &TrainProgress| {
+        bar.set_position(p.iteration as u64);
+        bar.set_message(format!(
+            "loss {:.4} (ranking {:.4}, score {:.4}, calibration {:.4})",
+            p.losses.total, p.losses.ranking, p.losses.score, p.losses.calibration
+        ));
+    };
+    let model = train(library, cfg, &mut report).map_err(cli_error)?;
+    bar.finish_and_clear();
+    let dir = models_dir(paths).join(model.version());
+    model.save(&dir.join("model.safetensors"))?;
+    std::fs::write(dir.join("loss.csv"), curve_csv(&model.meta().curve))?;
+    plot_curve(&model.meta().curve, &dir.join("loss.png"))?;
+    let q = model.quality();
+    let s = &model.meta().stats;
+    eprintln!(
+        "model {} trained in {:.1} s ({} iterations, {} steps{}); class centres first with S ≥ 0.95: {}/{}; saved in {}",
+        model.version(),
+        s.seconds,
+        s.iterations_run,
+        s.steps,
+        if s.stopped_early { ", converged early" } else { "" },
+        q.centres_first,
+        q.skills,
+        dir.display()
+    );
+    Ok(model)
+}
+
+/// The stored model for the current library, training one first if there is none.
+pub fn model_for(paths: &Paths, library: &Library) -> anyhow::Result<GraphModel> {
+    match find_model(paths, library)? {
+        Some(model) => Ok(model),
+        None => {
+            eprintln!(
+                "no trained graph model for the current library; training one (default protocol)"
+            );
+            train_and_store(paths, library, &TrainConfig::default())
+        }
+    }
+}
+
+pub fn run(command: GraphCommand) -> anyhow::Result<()> {
+    match command {
+        GraphCommand::Train { paths, protocol } => {
+            let library = load_library(&paths)?;
+            let model = train_and_store(&paths, &library, &protocol.config())?;
+            println!("{}", model.version());
+            Ok(())
+        }
+        GraphCommand::Plot { paths, out, query } => {
+            let library = load_library(&paths)?;
+            let model = model_for(&paths, &library)?;
+            std::fs::create_dir_all(&out)?;
+            let curve = out.join(format!("loss-{}.png", model.version()));
+            plot_curve(&model.meta().curve, &curve)?;
+            println!("{}", curve.display());
+            if let Some(q) = query {
+                let mut query = q.to_query();
+                query.top_k = Some(16);
+                let result = model
+                    .query(&query, &DecisionConfig::default())
+                    .map_err(cli_error)?;
+                let path = out.join("scores.png");
+                let labels: Vec<String> = result.ranking.iter().map(|r| r.skill.clone()).collect();
+                let values: Vec<f64> = result.ranking.iter().map(|r| r.score).collect();
+                let title = format!("top-16 scores: env {} / {} {}", q.env, q.family, q.task);
+                skillgraph_plot::bar_chart(&path, &title, &labels, &values, 0.95)?;
+                println!("{}", path.display());
+            }
+            Ok(())
+        }
+    }
+}
+
+fn print_table(r: &QueryResult) {
+    println!("model {}", r.model_version);
+    println!(
+        "{:>4}  {:<22} {:>8} {:>8} {:>8}",
+        "rank", "skill", "S", "S_e", "S_t"
+    );
+    for (i, row) in r.ranking.iter().enumerate() {
+        println!(
+            "{:>4}  {:<22} {:>8.4} {:>8.4} {:>8.4}",
+            i + 1,
+            row.skill,
+            row.score,
+            row.env_score,
+            row.task_score
+        );
+    }
+    let d = &r.decision;
+    let kind = match d.kind {
+        DecisionKind::Select => "select",
+        DecisionKind::Blend => "blend",
+        DecisionKind::Refine => "refine",
+    };
+    let members: Vec<String> = d
+        .skills
+        .iter()
+        .map(|m| format!("{} (w {:.3})", m.skill, m.weight))
+        .collect();
+    println!("decision: {kind} {} — {}", members.join(" + "), d.reason);
+    if d.kind == DecisionKind::Refine {
+        println!("base for fine-tuning: {} (use it meanwhile)", d.base);
+    }
+    for e in &d.excluded {
+        println!(
+            "  not blended: {} (S {:.4}): {}",
+            e.skill, e.score, e.reason
+        );
+    }
+}
+
+pub fn run_query(cmd: QueryCommand) -> anyhow::Result<()> {
+    let library = load_library(&cmd.paths)?;
+    let query = cmd.query.to_query();
+    // Validate before a possibly long training run.
+    crate::graph::query::ParsedQuery::parse(&library.schema, &query, &DecisionConfig::default())
+        .map_err(cli_error)?;
+    let model = model_for(&cmd.paths, &library)?;
+    let result = model
+        .query(&query, &DecisionConfig::default())
+        .map_err(cli_error)?;
+    if cmd.json {
+        println!("{}", serde_json::to_string_pretty(&result)?);
+    } else {
+        print_table(&result);
+    }
+    Ok(())
+}
+
+/// Path of the shipped acceptance queries used by the benchmark.
+pub fn paper_queries_path(paths: &Paths) -> PathBuf {
+    Path::new(&paths.library).join("paper_queries.json")
+}
