@@ -8,7 +8,7 @@ use crate::adversarial::{red_forces, AttackPass, GREEN, RED};
 use crate::config::{Boundary, SimConfig, SimError, Task};
 use crate::flocking::{self, Leaders};
 use crate::neighbours::{Grid, TopK, NONE};
-use crate::world::{self, Arena, Vec2};
+use crate::world::{self, Arena, Vec2, VelocityLimit};
 
 /// Action dimension: a 2-D force in [−1, 1]² (§7.7).
 pub const ACT_DIM: usize = 2;
@@ -75,6 +75,7 @@ pub const DISTANCE_METRIC_TOLERANCE: f64 = 0.05;
 pub struct Env {
     cfg: SimConfig,
     arena: Arena,
+    limit: VelocityLimit,
     n: usize,
     n_green: usize,
     n_leaders: usize,
@@ -111,7 +112,7 @@ impl Env {
         let (n_green, leaders, grids, n_o) = match &cfg.task {
             Task::Flocking(f) => (
                 n,
-                Some(Leaders::new(f, &arena)),
+                Some(Leaders::new(f, &arena, VelocityLimit::new(&cfg))),
                 vec![Grid::new(&arena, n)],
                 0,
             ),
@@ -125,6 +126,7 @@ impl Env {
         let slots = n * cfg.n_h;
         let mut env = Self {
             arena,
+            limit: VelocityLimit::new(&cfg),
             n,
             n_green,
             n_leaders,
@@ -168,10 +170,12 @@ impl Env {
                         self.rng.random_range(-span..=span),
                         self.rng.random_range(-span..=span),
                     );
+                    // Ref draws U(−0.5, 0.5) per component; the limits apply from the start.
                     self.vel[i] = Vec2::new(
                         self.rng.random_range(-0.5..=0.5),
                         self.rng.random_range(-0.5..=0.5),
                     );
+                    self.limit.apply(&mut self.vel[i]);
                 }
                 if let Some(leaders) = &mut self.leaders {
                     leaders.reset(&mut self.rng, &mut self.pos, &mut self.vel);
@@ -362,7 +366,7 @@ impl Env {
             } else {
                 self.vel[i] + self.force[i] * (inv_m * dt)
             };
-            world::limit_velocity(&self.cfg, &mut v);
+            self.limit.apply(&mut v);
             self.vel[i] = v;
             let mut p = self.pos[i] + v * dt;
             self.arena.wrap(&mut p);

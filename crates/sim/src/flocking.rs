@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::config::{Boundary, FlockingParams};
 use crate::neighbours::NONE;
-use crate::world::{Arena, Vec2};
+use crate::world::{Arena, Vec2, VelocityLimit};
 
 /// A leader's waypoint counts as reached within this distance, m (ref).
 const WAYPOINT_REACHED: f64 = 0.1;
@@ -49,10 +49,12 @@ pub(crate) struct Leaders {
     /// The leaders' common velocity (periodic heading, or the centre's velocity).
     pub velocity: Vec2,
     offsets: Vec<Vec2>,
+    /// Leaders obey the same velocity limits as everyone (§7.3 step 7), centre included.
+    limit: VelocityLimit,
 }
 
 impl Leaders {
-    pub fn new(params: &FlockingParams, arena: &Arena) -> Self {
+    pub fn new(params: &FlockingParams, arena: &Arena, limit: VelocityLimit) -> Self {
         let path = params
             .leader_path
             .clone()
@@ -68,6 +70,7 @@ impl Leaders {
             centre: Vec2::zeros(),
             velocity: Vec2::zeros(),
             offsets: vec![Vec2::zeros(); params.n_leaders],
+            limit,
         }
     }
 
@@ -84,6 +87,7 @@ impl Leaders {
                 let k = rng.random_range(0..=15u32) as f64;
                 let theta = k * std::f64::consts::TAU / 15.0;
                 self.velocity = self.speed * Vec2::new(theta.cos(), theta.sin());
+                self.limit.apply(&mut self.velocity);
             }
             Boundary::Fixed => self.start_on_path(self.path[0], pos, 0),
         }
@@ -98,7 +102,10 @@ impl Leaders {
             return;
         }
         match self.boundary {
-            Boundary::Periodic => self.velocity = vel[0],
+            Boundary::Periodic => {
+                self.velocity = vel[0];
+                self.limit.apply(&mut self.velocity);
+            }
             Boundary::Fixed => {
                 let mean = pos[..self.count].iter().sum::<Vec2>() / self.count as f64;
                 self.start_on_path(mean, pos, 0);
@@ -146,6 +153,7 @@ impl Leaders {
         } else {
             Vec2::zeros()
         };
+        self.limit.apply(&mut self.velocity);
     }
 
     /// §7.3 step 6: the velocity the leaders take this step.

@@ -217,10 +217,17 @@ impl Grid {
         // Distances from p to its own cell's sides (0 if p lies past a spring wall).
         let (left, right) = ((p.x - x0).max(0.0), (x0 + c - p.x).max(0.0));
         let (below, above) = ((p.y - y0).max(0.0), (y0 + c - p.y).max(0.0));
-        // The nearest a cell at offset d along one axis can be.
+        // The nearest a cell at offset d along one axis can be. On an even periodic grid the
+        // offset −n/2 is also +n/2: that cell borders p's cell on both sides.
+        let both_ways = if self.periodic && n % 2 == 0 {
+            -(n / 2)
+        } else {
+            i64::MIN
+        };
         let gap = |d: i64, low: f64, high: f64| match d {
             0 => 0.0,
             d if d > 0 => high + (d - 1) as f64 * c,
+            d if d == both_ways => low.min(high) + (-d - 1) as f64 * c,
             d => low + (-d - 1) as f64 * c,
         };
         let margin = left.min(right).min(below).min(above);
@@ -379,8 +386,9 @@ impl Grid {
                 (lo, hi - lo + 1)
             }
         } else {
-            let (lo, hi) = (lo.max(0), hi.min(n - 1));
-            (lo, (hi - lo + 1).max(0))
+            // Members past a spring wall sit in the edge cell: clamp both ends into the grid.
+            let (lo, hi) = (lo.clamp(0, n - 1), hi.clamp(0, n - 1));
+            (lo, hi - lo + 1)
         }
     }
 }
@@ -405,5 +413,103 @@ fn floor_i64(v: f64) -> i64 {
         t - 1
     } else {
         t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    fn brute_force(
+        arena: &Arena,
+        pos: &[Vec2],
+        p: Vec2,
+        skip: u32,
+        k: usize,
+        r2: f64,
+    ) -> Vec<(f64, u32)> {
+        let mut all: Vec<(f64, u32)> = (0..pos.len() as u32)
+            .filter(|&j| j != skip)
+            .map(|j| {
+                let d = arena.delta(p, pos[j as usize]);
+                (d.x * d.x + d.y * d.y, j)
+            })
+            .filter(|&(d2, _)| d2 < r2)
+            .collect();
+        all.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        all.truncate(k);
+        all
+    }
+
+    fn points(max: usize) -> impl Strategy<Value = (bool, f64, Vec<(f64, f64)>)> {
+        (
+            any::<bool>(),
+            1.0..12.0f64,
+            prop::collection::vec((-0.52..0.52f64, -0.52..0.52f64), 1..max),
+        )
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        #[test]
+        fn k_nearest_equals_brute_force((periodic, length, raw) in points(120), k in 1usize..8, r_frac in 0.05..1.5f64) {
+            let boundary = if periodic { Boundary::Periodic } else { Boundary::Fixed };
+            let arena = Arena::new(boundary, length);
+            // Fixed arenas: a few points lie just past the walls, as spring walls allow.
+            let pos: Vec<Vec2> = raw.iter().map(|&(x, y)| Vec2::new(x * length, y * length)).map(|mut p| { arena.wrap(&mut p); p }).collect();
+            let mut grid = Grid::new(&arena, pos.len());
+            grid.rebuild(&pos, 0..pos.len() as u32);
+            let r2 = (r_frac * length).powi(2);
+            let mut top = TopK::new(k);
+            for i in 0..pos.len() {
+                top.clear();
+                grid.k_nearest(&arena, pos[i], i as u32, |_| true, r2, &mut top);
+                let got: Vec<(f64, u32)> = top.iter().collect();
+                prop_assert_eq!(got, brute_force(&arena, &pos, pos[i], i as u32, k, r2));
+            }
+        }
+
+        #[test]
+        fn for_each_within_finds_exactly_the_close_members((periodic, length, raw) in points(80), r_frac in 0.01..0.8f64) {
+            let boundary = if periodic { Boundary::Periodic } else { Boundary::Fixed };
+            let arena = Arena::new(boundary, length);
+            let pos: Vec<Vec2> = raw.iter().map(|&(x, y)| Vec2::new(x * length, y * length)).map(|mut p| { arena.wrap(&mut p); p }).collect();
+            let mut grid = Grid::new(&arena, pos.len());
+            grid.rebuild(&pos, 0..pos.len() as u32);
+            let radius = r_frac * length;
+            for p in &pos {
+                let mut got = Vec::new();
+                grid.for_each_within(&arena, *p, radius, |j, d2, _| got.push((d2, j)));
+                got.sort_by(|a, b| a.partial_cmp(b).unwrap());
+                prop_assert_eq!(got, brute_force(&arena, &pos, *p, NONE, usize::MAX, radius * radius));
+            }
+        }
+    }
+
+    #[test]
+    fn ties_go_to_the_lower_index() {
+        let mut top = TopK::new(2);
+        for j in [7, 3, 5, 1] {
+            top.offer(1.0, j);
+        }
+        assert_eq!(top.iter().collect::<Vec<_>>(), vec![(1.0, 1), (1.0, 3)]);
+    }
+
+    #[test]
+    fn members_subset_only() {
+        let arena = Arena::new(Boundary::Fixed, 4.0);
+        let pos = vec![
+            Vec2::new(0.0, 0.0),
+            Vec2::new(0.1, 0.0),
+            Vec2::new(0.2, 0.0),
+        ];
+        let mut grid = Grid::new(&arena, 3);
+        grid.rebuild(&pos, [0u32, 2].into_iter());
+        let mut top = TopK::new(3);
+        grid.k_nearest(&arena, pos[0], 0, |_| true, 100.0, &mut top);
+        assert_eq!(top.iter().map(|e| e.1).collect::<Vec<_>>(), vec![2]);
     }
 }

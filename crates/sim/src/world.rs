@@ -114,26 +114,43 @@ pub(crate) fn wall_force(cfg: &SimConfig, half: f64, p: Vec2, v: Vec2) -> Vec2 {
     f
 }
 
-/// Applies the velocity limits of §7.3 step 7: the v_max clip (per component or on the norm)
-/// and the v_min floor (a zero velocity stays zero: it has no direction to rescale).
-#[inline]
-pub(crate) fn limit_velocity(cfg: &SimConfig, v: &mut Vec2) {
-    match cfg.velocity_clip {
-        VelocityClip::Component => {
-            v.x = v.x.clamp(-cfg.v_max, cfg.v_max);
-            v.y = v.y.clamp(-cfg.v_max, cfg.v_max);
-        }
-        VelocityClip::Norm => {
-            let n = v.norm();
-            if n > cfg.v_max {
-                *v *= cfg.v_max / n;
-            }
+/// The velocity limits of §7.3 step 7: the v_max clip (per component or on the norm) and the
+/// v_min floor (a zero velocity stays zero: it has no direction to rescale).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct VelocityLimit {
+    clip: VelocityClip,
+    v_max: f64,
+    v_min: f64,
+}
+
+impl VelocityLimit {
+    pub fn new(cfg: &SimConfig) -> Self {
+        Self {
+            clip: cfg.velocity_clip,
+            v_max: cfg.v_max,
+            v_min: cfg.v_min,
         }
     }
-    if cfg.v_min > 0.0 {
-        let n = v.norm();
-        if n > 0.0 && n < cfg.v_min {
-            *v *= cfg.v_min / n;
+
+    #[inline]
+    pub fn apply(&self, v: &mut Vec2) {
+        match self.clip {
+            VelocityClip::Component => {
+                v.x = v.x.clamp(-self.v_max, self.v_max);
+                v.y = v.y.clamp(-self.v_max, self.v_max);
+            }
+            VelocityClip::Norm => {
+                let n = v.norm();
+                if n > self.v_max {
+                    *v *= self.v_max / n;
+                }
+            }
+        }
+        if self.v_min > 0.0 {
+            let n = v.norm();
+            if n > 0.0 && n < self.v_min {
+                *v *= self.v_min / n;
+            }
         }
     }
 }

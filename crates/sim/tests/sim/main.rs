@@ -1,0 +1,11 @@
+//! Behaviour of the swarm simulator (SIM_MARL.md §7): hand-computed steps, attack geometry,
+//! rewards, properties, scripted red, rendering. One test binary, one module per topic.
+
+mod adversarial;
+mod config;
+mod dynamics;
+mod helpers;
+mod observation;
+mod properties;
+mod render;
+mod rewards;
