@@ -1,10 +1,338 @@
-//! `skillgraph skill …`: train and evaluate one skill with local-MADDPG.
+//! `skillgraph skill …`: train (or fine-tune) one skill with local-MADDPG and evaluate a skill
+//! file deterministically, writing weights, reward curve, metrics and a snapshot.
 
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
 use clap::Subcommand;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::cli::sim::{scenario_config, ScenarioArgs};
+use crate::cli::InputError;
+use crate::marl::evaluate::{evaluate, EvalConfig, Evaluation, EVAL_EPISODES};
+use crate::marl::mlp::NetShape;
+use crate::marl::run::{self, RunOptions, TrainedSkill};
+use crate::marl::skill::Skill;
+use crate::marl::train::{RoundLog, TrainConfig, Trainer, PAPER_SEED, REFINE_FRACTION};
+use crate::sim::{Family, SimConfig};
 
 #[derive(Debug, Subcommand)]
-pub enum SkillCommand {}
+pub enum SkillCommand {
+    /// Train a skill from scratch (or fine-tune one with --init) and evaluate it.
+    Train(TrainArgs),
+    /// Evaluate a skill file: deterministic seeded episodes, metrics and a snapshot PNG.
+    Eval(EvalArgs),
+}
+
+/// The scenario a skill is trained or evaluated on.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ScenarioFlags {
+    /// Environment `boundary,L`: `fixed,6`, `periodic,6`, or numerically `1,6` / `0,6`.
+    #[arg(long)]
+    pub env: String,
+    /// Task family: `flocking` or `adversarial`.
+    #[arg(long)]
+    pub family: String,
+    /// Task features, comma-separated: flocking `v_max,v_min,d_ref,r_perc`; adversarial
+    /// `v_max,v_min,delta_h,n_o,r_atta`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub task: String,
+    /// Agents (flocking N; adversarial per team). Default 50.
+    #[arg(long)]
+    pub agents: Option<usize>,
+    /// Training episode length in steps (default 200).
+    #[arg(long)]
+    pub steps: Option<u32>,
+}
+
+impl ScenarioFlags {
+    pub fn sim_config(&self) -> Result<SimConfig, InputError> {
+        scenario_config(&ScenarioArgs {
+            env: self.env.clone(),
+            family: self.family.clone(),
+            task: self.task.clone(),
+            policy: String::new(),
+            steps: self.steps,
+            agents: self.agents,
+            seed: 0,
+        })
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioFlags,
+    /// Episodes (default: the paper table, 1800 flocking / 1200 adversarial; with --init 25 %).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Training seed.
+    #[arg(long, default_value_t = PAPER_SEED)]
+    pub seed: u64,
+    /// Fine-tune: start from this skill's actor and critic (SIM_MARL.md §8.8).
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+    /// Environments stepped in parallel per round (updates scale with them).
+    #[arg(long, default_value_t = 1)]
+    pub envs: usize,
+    /// Update iterations per episode (default 20).
+    #[arg(long)]
+    pub updates_per_episode: Option<usize>,
+    /// Hidden width of actor and critic (default: the paper table, 64 flocking / 128 adversarial).
+    #[arg(long)]
+    pub hidden: Option<usize>,
+    /// Hidden layers of actor and critic (default: 3 flocking / 2 adversarial).
+    #[arg(long)]
+    pub layers: Option<usize>,
+    /// Evaluation episodes after training.
+    #[arg(long, default_value_t = EVAL_EPISODES)]
+    pub eval_episodes: usize,
+    /// Output directory: skill.safetensors, checkpoint.safetensors, curve.csv/png, metrics.json.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// The skill file (safetensors).
+    pub skill: PathBuf,
+    /// Evaluation episodes (seeds 200, 201, …).
+    #[arg(long, default_value_t = EVAL_EPISODES)]
+    pub episodes: usize,
+    /// Snapshot PNG of episode 0's final state (default: next to the skill, `<name>.png`).
+    #[arg(long)]
+    pub snapshot: Option<PathBuf>,
+    /// Evaluate on another scenario than the one the skill was trained on.
+    #[arg(long, requires_all = ["family", "task"])]
+    pub env: Option<String>,
+    #[arg(long, requires_all = ["env", "task"])]
+    pub family: Option<String>,
+    #[arg(long, requires_all = ["env", "family"], allow_hyphen_values = true)]
+    pub task: Option<String>,
+    /// Print the metrics as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
 
 pub fn run(command: SkillCommand) -> anyhow::Result<()> {
-    match command {}
+    match command {
+        SkillCommand::Train(args) => train(args),
+        SkillCommand::Eval(args) => eval(args),
+    }
+}
+
+/// Reads a skill file; an unreadable or malformed file is an input error naming `flag`.
+pub fn load_skill(path: &Path, flag: &str) -> Result<Skill, InputError> {
+    Skill::load(path).map_err(|e| InputError::new(format!("{flag}: {e}")))
+}
+
+/// The training configuration from the flags on top of the paper table.
+pub fn train_config(args: &TrainArgs, family: Family) -> Result<TrainConfig, InputError> {
+    let mut config = TrainConfig::paper(family);
+    config.seed = args.seed;
+    if args.init.is_some() {
+        config.episodes = ((config.episodes as f64 * REFINE_FRACTION).round() as usize).max(1);
+    }
+    if let Some(episodes) = args.episodes {
+        if episodes == 0 {
+            return Err(InputError::new("--episodes: must be at least 1"));
+        }
+        config.episodes = episodes;
+    }
+    if args.envs == 0 {
+        return Err(InputError::new("--envs: must be at least 1"));
+    }
+    config.n_envs = args.envs;
+    if let Some(u) = args.updates_per_episode {
+        config.updates_per_episode = u;
+    }
+    if args.hidden == Some(0) {
+        return Err(InputError::new("--hidden: must be at least 1"));
+    }
+    let shape = NetShape {
+        hidden: args.hidden.unwrap_or(config.maddpg.actor.hidden),
+        layers: args.layers.unwrap_or(config.maddpg.actor.layers),
+    };
+    config.maddpg.actor = shape;
+    config.maddpg.critic = shape;
+    if args.eval_episodes == 0 {
+        return Err(InputError::new("--eval-episodes: must be at least 1"));
+    }
+    Ok(config)
+}
+
+/// A progress bar over `episodes` showing the latest round's figures.
+pub fn progress_bar(episodes: usize, prefix: &str) -> ProgressBar {
+    let bar = ProgressBar::new(episodes as u64);
+    let style = ProgressStyle::with_template(
+        "{prefix} {elapsed_precise} [{bar:30}] {pos}/{len} episodes  {msg}",
+    )
+    .expect("valid template")
+    .progress_chars("=> ");
+    bar.set_style(style);
+    bar.set_prefix(prefix.to_string());
+    bar
+}
+
+/// One short line describing a round.
+pub fn round_message(log: &RoundLog) -> String {
+    let mut msg = format!("reward {:.3}", log.reward);
+    if let (Some(e), Some(o)) = (log.distance_error, log.order) {
+        msg.push_str(&format!("  |d-d_ref| {e:.3}  order {o:.3}"));
+    }
+    if let (Some(g), Some(r)) = (log.green_alive, log.red_alive) {
+        msg.push_str(&format!("  green {g:.0}  red {r:.0}"));
+    }
+    if log.critic_loss.is_finite() {
+        msg.push_str(&format!("  L_Q {:.3}", log.critic_loss));
+    }
+    msg
+}
+
+/// One line of evaluation figures.
+pub fn describe(evaluation: &Evaluation) -> String {
+    match evaluation {
+        Evaluation::Flocking(f) => format!(
+            "flocking, {} episodes × {} steps, last {}: |d-d_ref| {} m ({} d_ref), order {}, distance metric {}, reward {}",
+            f.episodes, f.steps, f.window, f.distance_error, f.distance_error_ratio, f.order, f.distance_metric, f.reward
+        ),
+        Evaluation::Adversarial(a) => format!(
+            "adversarial, {} episodes: win rate {:.2} ({} wins), red alive {}, green alive {}, kills {}, reward {}",
+            a.episodes, a.win_rate, a.wins, a.red_alive, a.green_alive, a.kills, a.reward
+        ),
+    }
+}
+
+/// Writes a finished run's files into `dir` as `<stem>.safetensors`, `<stem>.curve.csv` / `.png`.
+pub fn write_outputs(
+    trained: &TrainedSkill,
+    dir: &Path,
+    stem: &str,
+    title: &str,
+) -> anyhow::Result<()> {
+    trained
+        .skill
+        .save(&dir.join(format!("{stem}.safetensors")))?;
+    trained
+        .curve
+        .write_csv(&dir.join(format!("{stem}.curve.csv")))?;
+    trained
+        .curve
+        .plot(&dir.join(format!("{stem}.curve.png")), title)?;
+    Ok(())
+}
+
+fn train(args: TrainArgs) -> anyhow::Result<()> {
+    let sim = args.scenario.sim_config()?;
+    let config = train_config(&args, sim.family())?;
+    let init = args
+        .init
+        .as_deref()
+        .map(|p| load_skill(p, "--init"))
+        .transpose()?;
+    let provenance = args
+        .init
+        .as_ref()
+        .map(|p| serde_json::json!({ "refined_from": p.display().to_string() }));
+    let trainer = match init {
+        Some(skill) => Trainer::from_skill(sim.clone(), config, skill)
+            .map_err(|e| InputError::new(format!("--init: {e}")))?,
+        None => Trainer::new(sim.clone(), config)?,
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let opts = RunOptions {
+        checkpoint: Some(args.out.join("checkpoint.safetensors")),
+        eval: EvalConfig {
+            episodes: args.eval_episodes,
+            ..EvalConfig::default()
+        },
+        provenance,
+    };
+    let bar = progress_bar(config.episodes, "train");
+    let trained = run::run(trainer, &opts, |log| {
+        bar.set_position(log.episode as u64);
+        bar.set_message(round_message(log));
+    })?;
+    bar.finish();
+    let title = format!(
+        "{} {} task {}",
+        sim.family(),
+        args.scenario.env,
+        args.scenario.task
+    );
+    write_outputs(&trained, &args.out, "skill", &title)?;
+    let metrics = serde_json::json!({
+        "episodes": trained.episodes,
+        "train_seconds": trained.train_s,
+        "evaluation": trained.evaluation,
+    });
+    std::fs::write(
+        args.out.join("metrics.json"),
+        serde_json::to_string_pretty(&metrics)? + "\n",
+    )?;
+    println!(
+        "trained {} episodes in {:.1} s",
+        trained.episodes, trained.train_s
+    );
+    println!("{}", describe(&trained.evaluation));
+    println!("wrote {}", args.out.join("skill.safetensors").display());
+    Ok(())
+}
+
+/// The simulator a skill file was trained on: the recorded configuration if present, else its
+/// env/task feature vectors.
+pub fn skill_sim_config(skill: &Skill) -> Result<SimConfig, InputError> {
+    if let Some(sim) = skill.meta.training.get("sim") {
+        if let Ok(cfg) = serde_json::from_value::<SimConfig>(sim.clone()) {
+            return Ok(cfg);
+        }
+    }
+    SimConfig::from_features(&skill.meta.env, &skill.meta.family, &skill.meta.task).map_err(|e| {
+        InputError::new(format!(
+            "skill metadata (family/env/task): {e}; pass --env/--family/--task"
+        ))
+    })
+}
+
+fn eval(args: EvalArgs) -> anyhow::Result<()> {
+    let skill = load_skill(&args.skill, "skill")?;
+    let sim = match (&args.env, &args.family, &args.task) {
+        (Some(env), Some(family), Some(task)) => ScenarioFlags {
+            env: env.clone(),
+            family: family.clone(),
+            task: task.clone(),
+            agents: None,
+            steps: None,
+        }
+        .sim_config()?,
+        _ => skill_sim_config(&skill)?,
+    };
+    if skill.obs_dim() != sim.obs_dim() {
+        return Err(InputError::new(format!(
+            "skill: its actor reads {} observations, the scenario gives {}",
+            skill.obs_dim(),
+            sim.obs_dim()
+        ))
+        .into());
+    }
+    if args.episodes == 0 {
+        return Err(InputError::new("--episodes: must be at least 1").into());
+    }
+    let snapshot = args
+        .snapshot
+        .clone()
+        .unwrap_or_else(|| args.skill.with_extension("png"));
+    let cfg = EvalConfig {
+        episodes: args.episodes,
+        ..EvalConfig::default()
+    };
+    let evaluation = evaluate(&skill.actor, &sim, &cfg, Some(&snapshot))?;
+    if args.json {
+        println!("{}", serde_json::to_string(&evaluation)?);
+    } else {
+        println!("{}", describe(&evaluation));
+        println!("wrote {}", snapshot.display());
+    }
+    Ok(())
 }

@@ -3,6 +3,7 @@
 
 pub mod adam;
 pub mod buffer;
+pub mod curve;
 pub mod error;
 pub mod evaluate;
 pub mod exploration;
@@ -11,6 +12,7 @@ pub mod mlp;
 pub mod network;
 pub mod ops;
 pub mod rollout;
+pub mod run;
 pub mod skill;
 pub mod train;
 

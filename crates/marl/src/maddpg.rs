@@ -412,4 +412,96 @@ mod tests {
         }
         assert!(value(&l) > before);
     }
+
+    /// Central finite difference of `loss` for every parameter of `net`, against `grads`.
+    fn assert_matches_finite_differences(
+        net: &Mlp,
+        grads: &[Vec<f32>],
+        loss: impl Fn(&Mlp) -> f64,
+    ) {
+        for (t, g) in grads.iter().enumerate() {
+            for (j, &analytic) in g.iter().enumerate() {
+                let shifted = |h: f32| {
+                    let mut m = net.clone();
+                    m.tensors_mut().nth(t).unwrap()[j] += h;
+                    loss(&m)
+                };
+                let h = 2e-3;
+                let numeric = (shifted(h) - shifted(-h)) / (2.0 * f64::from(h));
+                let tol = 2e-3 + 2e-2 * numeric.abs();
+                assert!(
+                    (numeric - f64::from(analytic)).abs() < tol,
+                    "tensor {t}[{j}]: {numeric} vs {analytic}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn critic_and_actor_gradients_match_finite_differences() {
+        let mut l = learner(10);
+        let batch = random_batch(&mut ChaCha8Rng::seed_from_u64(11), 8);
+        let y = l.td_targets(&batch);
+        let mut sa = Vec::new();
+        interleave(&batch.obs, OBS, &batch.act, ACT, &mut sa);
+        let critic_loss = |critic: &Mlp| {
+            let q = critic.forward(&sa, batch.size);
+            q.iter()
+                .zip(&y)
+                .map(|(q, y)| f64::from(q - y).powi(2))
+                .sum::<f64>()
+                / batch.size as f64
+        };
+        let q = l
+            .critic_net
+            .forward(&with_ones(&sa, batch.size, OBS + ACT).unwrap())
+            .unwrap();
+        let loss = q
+            .sub(&matrix(&y, batch.size, 1).unwrap())
+            .unwrap()
+            .sqr()
+            .unwrap()
+            .mean_all()
+            .unwrap();
+        let grads = l.critic_net.gradients(&loss.backward().unwrap()).unwrap();
+        assert_matches_finite_differences(&l.state.critic, &grads, critic_loss);
+
+        let critic = l.state.critic.clone();
+        let actor_loss = |actor: &Mlp| {
+            let a = actor.forward(&batch.obs, batch.size);
+            let mut x = Vec::new();
+            interleave(&batch.obs, OBS, &a, ACT, &mut x);
+            -critic
+                .forward(&x, batch.size)
+                .iter()
+                .map(|&v| f64::from(v))
+                .sum::<f64>()
+                / batch.size as f64
+        };
+        let before = l.state.actor.clone();
+        let lr = l.state.actor_opt.config.lr;
+        l.state.actor_opt.config.lr = 0.0;
+        let obs_ones = with_ones(&batch.obs, batch.size, OBS).unwrap();
+        let mu = l.actor_net.forward(&obs_ones).unwrap();
+        let input = Tensor::cat(
+            &[
+                &obs_ones.narrow(1, 0, OBS).unwrap(),
+                &mu,
+                &obs_ones.narrow(1, OBS, 1).unwrap(),
+            ],
+            1,
+        )
+        .unwrap();
+        let loss = l
+            .critic_net
+            .forward_frozen(&input)
+            .unwrap()
+            .mean_all()
+            .unwrap()
+            .neg()
+            .unwrap();
+        let grads = l.actor_net.gradients(&loss.backward().unwrap()).unwrap();
+        l.state.actor_opt.config.lr = lr;
+        assert_matches_finite_differences(&before, &grads, actor_loss);
+    }
 }

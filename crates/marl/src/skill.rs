@@ -8,7 +8,7 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
 use crate::adam::{Adam, AdamConfig};
-use crate::maddpg::{LearnerState, MaddpgConfig};
+use crate::maddpg::{LearnerState, PAPER_LR_ACTOR, PAPER_LR_CRITIC};
 use crate::mlp::{Linear, Mlp, MlpSpec, NetShape, OutputActivation};
 use crate::MarlError;
 
@@ -288,8 +288,8 @@ impl Skill {
     }
 
     /// Parses safetensors bytes, checking names, shapes, dtypes, finiteness and the metadata.
-    /// Optimiser learning rates come from `adam` (they are run settings, not state).
-    pub fn from_bytes(bytes: &[u8], adam: &MaddpgConfig) -> Result<Self, MarlError> {
+    /// Restored optimisers carry the paper learning rates; a resumed run applies its own.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, MarlError> {
         let st = SafeTensors::deserialize(bytes)?;
         let (_, header) = SafeTensors::read_metadata(bytes)?;
         let meta = header.metadata().clone().unwrap_or_default();
@@ -341,12 +341,12 @@ impl Skill {
         let trainer = match (&critic, st.tensor("target_actor.fc1.weight").is_ok()) {
             (Some(critic), true) => {
                 let actor_cfg = AdamConfig {
-                    lr: adam.lr_actor,
-                    max_grad_norm: adam.max_grad_norm,
+                    lr: PAPER_LR_ACTOR,
+                    max_grad_norm: None,
                 };
                 let critic_cfg = AdamConfig {
-                    lr: adam.lr_critic,
-                    max_grad_norm: adam.max_grad_norm,
+                    lr: PAPER_LR_CRITIC,
+                    max_grad_norm: None,
                 };
                 Some(TrainerState {
                     target_actor: read_mlp(&st, "target_actor", actor_spec)?,
@@ -391,9 +391,9 @@ impl Skill {
         std::fs::rename(&tmp, path).map_err(|e| MarlError::io(path, e))
     }
 
-    pub fn load(path: &Path, adam: &MaddpgConfig) -> Result<Self, MarlError> {
+    pub fn load(path: &Path) -> Result<Self, MarlError> {
         let bytes = std::fs::read(path).map_err(|e| MarlError::io(path, e))?;
-        Self::from_bytes(&bytes, adam)
+        Self::from_bytes(&bytes)
     }
 }
 
@@ -413,8 +413,8 @@ mod tests {
         }
     }
 
-    fn state() -> (MaddpgConfig, LearnerState) {
-        let config = MaddpgConfig::paper(NetShape {
+    fn state() -> LearnerState {
+        let config = crate::maddpg::MaddpgConfig::paper(NetShape {
             hidden: 16,
             layers: 3,
         });
@@ -425,16 +425,16 @@ mod tests {
         );
         state.actor_opt.step = 17;
         state.critic_opt.m[0][3] = 0.25;
-        (config, state)
+        state
     }
 
     #[test]
     fn save_load_round_trip_is_bit_exact() {
-        let (config, state) = state();
+        let state = state();
         for with_trainer in [false, true] {
             let skill = Skill::from_learner(meta(), &state, with_trainer);
             let bytes = skill.to_bytes().unwrap();
-            let back = Skill::from_bytes(&bytes, &config).unwrap();
+            let back = Skill::from_bytes(&bytes).unwrap();
             assert_eq!(back, skill);
             let bits = |m: &Mlp| {
                 m.tensors()
@@ -448,7 +448,7 @@ mod tests {
 
     #[test]
     fn file_uses_pytorch_names_and_documented_metadata() {
-        let (_, state) = state();
+        let state = state();
         let bytes = Skill::from_learner(meta(), &state, false)
             .to_bytes()
             .unwrap();
@@ -467,13 +467,13 @@ mod tests {
 
     #[test]
     fn rejects_mismatched_shapes_and_metadata() {
-        let (config, state) = state();
+        let state = state();
         let mut skill = Skill::from_learner(meta(), &state, false);
         skill.critic.as_mut().unwrap().layers[0].in_dim = 29;
         skill.critic.as_mut().unwrap().layers[0]
             .weight
             .truncate(16 * 29);
-        let err = Skill::from_bytes(&skill.to_bytes().unwrap(), &config).unwrap_err();
+        let err = Skill::from_bytes(&skill.to_bytes().unwrap()).unwrap_err();
         assert!(err.to_string().contains("critic maps 29 inputs"), "{err}");
         let views = vec![(
             "actor.fc1.weight",
@@ -481,10 +481,10 @@ mod tests {
         )];
         let meta = HashMap::from([("obs_dim".to_string(), "28".to_string())]);
         let bytes = safetensors::serialize(views, Some(meta)).unwrap();
-        assert!(Skill::from_bytes(&bytes, &config)
+        assert!(Skill::from_bytes(&bytes)
             .unwrap_err()
             .to_string()
             .contains("obs_dim"));
-        assert!(Skill::from_bytes(b"not a safetensors file", &config).is_err());
+        assert!(Skill::from_bytes(b"not a safetensors file").is_err());
     }
 }
