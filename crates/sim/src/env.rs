@@ -196,13 +196,15 @@ impl Env {
     }
 
     /// Starts a new episode from a hand-placed state (tests, scripted scenarios): `positions`
-    /// and `velocities` give one (x, y) per row. Health is full and everyone alive; leaders keep
-    /// their positions (see [`crate::flocking`] for how their motion is derived).
+    /// and `velocities` give one (x, y) per row (positions are wrapped into a periodic arena).
+    /// Health is full and everyone alive; leaders keep their positions (see
+    /// [`crate::flocking`] for how their motion is derived).
     pub fn reset_to(&mut self, positions: &[[f64; 2]], velocities: &[[f64; 2]]) -> &StepInfo {
         assert_eq!(positions.len(), self.n, "reset_to: one position per agent");
         assert_eq!(velocities.len(), self.n, "reset_to: one velocity per agent");
         for i in 0..self.n {
             self.pos[i] = Vec2::new(positions[i][0], positions[i][1]);
+            self.arena.wrap(&mut self.pos[i]);
             self.vel[i] = Vec2::new(velocities[i][0], velocities[i][1]);
         }
         if let Some(leaders) = &mut self.leaders {
@@ -305,12 +307,25 @@ impl Env {
 
     fn compute_forces(&mut self, actions: &[f32]) {
         self.force.fill(Vec2::zeros());
+        let lists = world::NeighbourLists {
+            slots: &self.nbr,
+            dist: &self.nbr_dist,
+            n_h: self.cfg.n_h,
+            k_team: if self.grids.len() > 1 {
+                self.cfg.n_h / 2
+            } else {
+                self.cfg.n_h
+            },
+            r_perc: self.cfg.r_perc,
+        };
         world::add_contact_forces(
             &self.cfg,
             &self.arena,
             &self.pos,
             &self.alive,
+            self.n_green,
             &self.grids,
+            &lists,
             &mut self.force,
         );
         if self.cfg.boundary == Boundary::Fixed {

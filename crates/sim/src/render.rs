@@ -32,8 +32,8 @@ pub enum RenderError {
     Empty(&'static str),
 }
 
-/// Side of a rendered picture in pixels (square).
-pub const SIZE: u32 = 640;
+/// Picture size in pixels: the extra height holds the caption, so the arena is drawn square.
+pub const SIZE: (u32, u32) = (640, 655);
 
 /// What is drawn of one instant, copied out of an [`Env`] so an episode can be recorded.
 #[derive(Debug, Clone, PartialEq)]
@@ -220,7 +220,7 @@ fn draw<DB: DrawingBackend>(
 
 /// Draws one frame into a PNG file.
 pub fn png(frame: &Frame, path: &Path) -> Result<(), RenderError> {
-    let root = BitMapBackend::new(path, (SIZE, SIZE)).into_drawing_area();
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     draw(frame, &root, path)?;
     root.present().map_err(|e| draw_err(path, e))
 }
@@ -244,17 +244,17 @@ pub fn gif(frames: &[Frame], path: &Path, delay_cs: u16) -> Result<(), RenderErr
         source,
     };
     let file = BufWriter::new(File::create(path).map_err(io)?);
-    let side = SIZE as u16;
-    let mut encoder = gif::Encoder::new(file, side, side, &[]).map_err(enc)?;
+    let (w, h) = (SIZE.0 as u16, SIZE.1 as u16);
+    let mut encoder = gif::Encoder::new(file, w, h, &[]).map_err(enc)?;
     encoder.set_repeat(gif::Repeat::Infinite).map_err(enc)?;
-    let mut buffer = vec![0u8; (SIZE * SIZE * 3) as usize];
+    let mut buffer = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
     for frame in frames {
         {
-            let root = BitMapBackend::with_buffer(&mut buffer, (SIZE, SIZE)).into_drawing_area();
+            let root = BitMapBackend::with_buffer(&mut buffer, SIZE).into_drawing_area();
             draw(frame, &root, path)?;
             root.present().map_err(|e| draw_err(path, e))?;
         }
-        let mut image = gif::Frame::from_rgb_speed(side, side, &buffer, 10);
+        let mut image = gif::Frame::from_rgb_speed(w, h, &buffer, 10);
         image.delay = delay_cs;
         encoder.write_frame(&image).map_err(enc)?;
     }

@@ -4,7 +4,7 @@
 use nalgebra::Vector2;
 
 use crate::config::{Boundary, SimConfig, VelocityClip};
-use crate::neighbours::Grid;
+use crate::neighbours::{Grid, NONE};
 
 /// A 2-D vector in arena coordinates (m, m/s or N).
 pub type Vec2 = Vector2<f64>;
@@ -60,35 +60,70 @@ impl Arena {
     }
 }
 
-/// Adds the agent–agent contact forces (§7.3 step 2) of every colliding pair of alive agents
-/// found in `grids` to `force`. Dead agents have no contacts (§7.8.3 Default).
+/// Each agent's observed neighbours on the current positions (the last observation pass):
+/// `n_h` slots per row, nearest first, the first `k_team` teammates, then opponents.
+pub(crate) struct NeighbourLists<'a> {
+    pub slots: &'a [u32],
+    pub dist: &'a [f64],
+    pub n_h: usize,
+    pub k_team: usize,
+    pub r_perc: f64,
+}
+
+/// Adds the agent–agent contact forces (§7.3 step 2), on i: `k_ball·|δ|·(p_i − p_j)/(d + 1e-8)`
+/// for every alive j closer than r_i + r_j. Dead agents have no contacts (§7.8.3 Default).
+///
+/// The contact partners come from the neighbour lists whenever those are provably complete
+/// within the contact reach — a list that is not full holds every agent of its group within
+/// r_perc ≥ reach; a full one every agent closer than its last entry — otherwise from the grid.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn add_contact_forces(
     cfg: &SimConfig,
     arena: &Arena,
     pos: &[Vec2],
     alive: &[bool],
+    n_green: usize,
     grids: &[Grid],
+    lists: &NeighbourLists<'_>,
     force: &mut [Vec2],
 ) {
     let reach = 2.0 * cfg.radius;
     if cfg.k_ball == 0.0 || reach == 0.0 {
         return;
     }
+    let n_h = lists.n_h;
     for i in 0..pos.len() {
         if !alive[i] {
             continue;
         }
-        for grid in grids {
-            grid.for_each_within(arena, pos[i], reach, |j, d2, delta| {
-                if j as usize > i && alive[j as usize] {
-                    let d = d2.sqrt();
-                    // delta = p_j − p_i; i is pushed along −delta by k_ball·|overlap|.
-                    let f = delta * (cfg.k_ball * (reach - d) / (d + 1e-8));
-                    force[i] -= f;
-                    force[j as usize] += f;
+        let p = pos[i];
+        let mut f = Vec2::zeros();
+        let mut push = |j: u32, delta: Vec2, d: f64| {
+            if j as usize != i && alive[j as usize] && d < reach {
+                f -= delta * (cfg.k_ball * (reach - d) / (d + 1e-8));
+            }
+        };
+        let team = usize::from(i >= n_green);
+        for (group, range) in [(team, 0..lists.k_team), (1 - team, lists.k_team..n_h)] {
+            if range.is_empty() {
+                continue;
+            }
+            let slots = &lists.slots[i * n_h + range.start..i * n_h + range.end];
+            let dist = &lists.dist[i * n_h + range.start..i * n_h + range.end];
+            let last = slots.len() - 1;
+            if lists.r_perc >= reach && (slots[last] == NONE || dist[last] >= reach) {
+                for (&j, &d) in slots.iter().zip(dist) {
+                    if j == NONE || d >= reach {
+                        break;
+                    }
+                    push(j, arena.delta(p, pos[j as usize]), d);
                 }
-            });
+            } else {
+                grids[group]
+                    .for_each_within(arena, p, reach, |j, d2, delta| push(j, delta, d2.sqrt()));
+            }
         }
+        force[i] += f;
     }
 }
 

@@ -147,3 +147,72 @@ fn different_seeds_give_different_starts() {
     a.reset(2);
     assert_eq!(a.obs(), b.obs());
 }
+
+/// Contact forces by brute force over all pairs (SIM_MARL.md §7.3 step 2).
+fn brute_force_contacts(e: &Env) -> Vec<skillgraph_sim::Vec2> {
+    let cfg = e.config();
+    let reach = 2.0 * cfg.radius;
+    let pos = e.positions();
+    (0..pos.len())
+        .map(|i| {
+            let mut f = skillgraph_sim::Vec2::zeros();
+            for j in 0..pos.len() {
+                let delta = e.arena().delta(pos[i], pos[j]);
+                let d = delta.norm();
+                if j != i && d < reach {
+                    f -= delta * (cfg.k_ball * (reach - d) / (d + 1e-8));
+                }
+            }
+            f
+        })
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Crowds (more than n_h agents in contact, a perception radius below the contact reach)
+    /// exercise the grid fallback of the contact pass.
+    #[test]
+    fn contact_forces_equal_brute_force(
+        adversarial in any::<bool>(),
+        periodic in any::<bool>(),
+        raw in prop::collection::vec((-0.15..0.15f64, -0.15..0.15f64), 2..40),
+        r_perc in prop::sample::select(vec![0.05, 0.2, 3.0]),
+        n_h in 1usize..5,
+    ) {
+        let boundary = if periodic { Boundary::Periodic } else { Boundary::Fixed };
+        let mut cfg = if adversarial {
+            let mut cfg = SimConfig::adversarial(boundary, 6.0, 100.0, 0.0, 1.0, 3, 0.3);
+            cfg.n_agents = raw.len().div_ceil(2);
+            if let skillgraph_sim::Task::Adversarial(a) = &mut cfg.task {
+                a.n_red = raw.len() - cfg.n_agents;
+                a.red.k_p = 0.0;
+                a.red.k_v = 0.0;
+            }
+            cfg.n_h = 2 * n_h;
+            cfg
+        } else {
+            let mut cfg = SimConfig::flocking(boundary, 6.0, 100.0, 0.0, 0.4, 3.0);
+            cfg.n_agents = raw.len();
+            if let skillgraph_sim::Task::Flocking(f) = &mut cfg.task {
+                f.n_leaders = 0;
+            }
+            cfg.n_h = n_h;
+            cfg
+        };
+        prop_assume!(cfg.total_agents() == raw.len());
+        cfg.r_perc = r_perc;
+        let mut e = Env::new(cfg).unwrap();
+        // Near the periodic seam, or in the middle of the walled arena.
+        let offset = if periodic { 2.95 } else { 0.0 };
+        let pos: Vec<[f64; 2]> = raw.iter().map(|&(x, y)| [x + offset, y]).collect();
+        e.reset_to(&pos, &vec![[0.0, 0.0]; pos.len()]);
+        let want = brute_force_contacts(&e);
+        e.step(&vec![0.0; pos.len() * 2]);
+        for (i, f) in want.iter().enumerate() {
+            let v = e.velocities()[i];
+            prop_assert!((v - f * 0.1).norm() < 1e-9, "agent {}: v {:?}, want {:?}", i, v, f * 0.1);
+        }
+    }
+}
