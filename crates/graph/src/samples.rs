@@ -109,7 +109,7 @@ pub struct StepBatch {
     /// δ of each soft row (env soft then task soft), `2 × batch`.
     pub soft_margin: Vec<f32>,
     /// 1 for soft rows that are virtual points (their δ is the distance to the skill's class and
-    /// their score is fitted to 1 − δ), 0 for real samples of other classes.
+    /// their score is fitted to 1 − δ), 0 for real samples of other classes (hinge only).
     pub soft_virtual: Vec<f32>,
 }
 
@@ -766,13 +766,14 @@ mod tests {
     }
 
     #[test]
-    fn task_margin_matches_the_reference_weights_within_a_family() {
+    fn task_margin_uses_the_library_weights_within_a_family() {
         let s = paper_samples(5);
         // floc_1 (d_ref 0.4, r_perc 2) vs floc_4 (d_ref 0.8, r_perc 3): slots d_ref = 2, r_perc = 3
         let (a, b) = (0, 3 * 5);
         let dd = (s.task_norm[a][2] - s.task_norm[b][2]).abs();
         let dr = (s.task_norm[a][3] - s.task_norm[b][3]).abs();
-        let expected = (5.0 * dd + 3.0 * dr) / 23.0;
+        // shipped weights (paper §V-B): d_ref 1, r_perc 3, velocities 0, family mismatch 0
+        let expected = (1.0 * dd + 3.0 * dr) / 4.0;
         assert!((s.task_margin(a, b) - expected).abs() < 1e-12);
         assert_eq!(s.task_margin(a, a), 0.0);
         // across families every feature differs: a full margin

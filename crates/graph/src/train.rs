@@ -85,7 +85,7 @@ impl Default for TrainConfig {
             weight_decay: 0.01,
             loss_weights: LossWeights::default(),
             orth_epsilon: 1e-4,
-            virtual_soft_fraction: 0.5,
+            virtual_soft_fraction: 1.0,
             soft_margin: SoftMargin::Class,
             early_stop: Some(EarlyStop {
                 check_every: 20,
@@ -260,9 +260,9 @@ fn step_loss(
     let virt = Tensor::from_slice(&b.soft_virtual, 2 * n, dev)?;
     let n_virt: f32 = b.soft_virtual.iter().sum();
     let gap = (soft - (1.0 - delta)?)?;
-    let ranking =
-        (gap.relu()? * (1.0 - &virt)?)?.sum_all()? / (2.0 * n as f64 - n_virt as f64).max(1.0);
-    let ranking = ranking?;
+    // The hinge of the reference on real soft samples; virtual ones are fitted to 1 − δ instead.
+    let n_real = (2.0 * n as f64 - n_virt as f64).max(1.0);
+    let ranking = ((gap.relu()? * (1.0 - &virt)?)?.sum_all()? / n_real)?;
     let calibration = ((gap.sqr()? * &virt)?.sum_all()? / (n_virt as f64).max(1.0))?;
     let ent = |x: &Tensor| (row_norms(x)? - 1.0)?.relu()?.mean_all();
     let entity = ((ent(&env_enc)? + ent(&task_enc)?)? + ent(p.skills.as_tensor())?)?;

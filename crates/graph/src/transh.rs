@@ -163,25 +163,40 @@ impl RelationIndex {
         self.c.is_empty()
     }
 
-    /// Scores the encoded head `h` against every skill, writing into `out`.
+    /// Scores the encoded head `h` against every skill, writing into `out`. Large libraries are
+    /// split into chunks scored in parallel (the pass is memory-bound).
     pub fn score_all(&self, h: &[f32], out: &mut [f32]) {
+        use rayon::prelude::*;
         let dim = self.dim;
-        for ((w, c), o) in self
-            .w_hat
-            .chunks_exact(dim)
-            .zip(self.c.chunks_exact(dim))
-            .zip(out.iter_mut())
-        {
-            let a = dot(h, w);
-            let mut sq = 0.0f32;
-            for k in 0..dim {
-                let v = h[k] - a * w[k] + c[k];
-                sq += v * v;
+        let score_chunk = |w: &[f32], c: &[f32], out: &mut [f32]| {
+            for ((w, c), o) in w
+                .chunks_exact(dim)
+                .zip(c.chunks_exact(dim))
+                .zip(out.iter_mut())
+            {
+                let a = dot(h, w);
+                let mut sq = 0.0f32;
+                for k in 0..dim {
+                    let v = h[k] - a * w[k] + c[k];
+                    sq += v * v;
+                }
+                *o = (-LAMBDA * sq.sqrt()).exp();
             }
-            *o = (-LAMBDA * sq.sqrt()).exp();
+        };
+        if out.len() < PARALLEL_MIN_SKILLS {
+            score_chunk(&self.w_hat, &self.c, out);
+        } else {
+            out.par_chunks_mut(PARALLEL_CHUNK)
+                .zip(self.w_hat.par_chunks(PARALLEL_CHUNK * dim))
+                .zip(self.c.par_chunks(PARALLEL_CHUNK * dim))
+                .for_each(|((out, w), c)| score_chunk(w, c, out));
         }
     }
 }
+
+/// Libraries at least this large are scored in parallel chunks of [`PARALLEL_CHUNK`] skills.
+const PARALLEL_MIN_SKILLS: usize = 8192;
+const PARALLEL_CHUNK: usize = 4096;
 
 /// Dot product written so the compiler vectorises it (eight independent accumulators).
 pub fn dot(a: &[f32], b: &[f32]) -> f32 {
@@ -274,6 +289,21 @@ mod tests {
         for s in 0..5 {
             let r = |v: &[f32]| v[s * 16..(s + 1) * 16].to_vec();
             assert!((out[s] - score(&h, &r(&t.w_task), &r(&t.d_task), &r(&t.skills))).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn parallel_scoring_of_a_large_library_equals_direct_scores() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let n = PARALLEL_MIN_SKILLS + 1000;
+        let t = Tables::init(n, 8, &mut rng);
+        let idx = RelationIndex::new(8, &t.skills, &t.w_env, &t.d_env);
+        let h = [0.1f32, -0.2, 0.3, 0.0, 0.05, -0.1, 0.2, 0.15];
+        let mut out = vec![0.0; n];
+        idx.score_all(&h, &mut out);
+        for s in [0, 4095, 4096, n - 1] {
+            let r = |v: &[f32]| v[s * 8..(s + 1) * 8].to_vec();
+            assert!((out[s] - score(&h, &r(&t.w_env), &r(&t.d_env), &r(&t.skills))).abs() < 1e-5);
         }
     }
 
