@@ -1,10 +1,325 @@
-//! `skillgraph sim …`: run simulator episodes and render them.
+//! `skillgraph sim …`: run simulator episodes with a chosen policy, print their metrics, and
+//! render them (PNG snapshot, GIF animation).
 
+use std::path::PathBuf;
+
+use anyhow::Context;
 use clap::Subcommand;
 
+use crate::cli::InputError;
+use crate::sim::metrics::mean_std;
+use crate::sim::policy::{self, Episode, Policy};
+use crate::sim::render::{self, Frame};
+use crate::sim::{Boundary, Env, Family, SimConfig, SimError};
+
 #[derive(Debug, Subcommand)]
-pub enum SimCommand {}
+pub enum SimCommand {
+    /// Run one episode and draw its final state (and optionally the whole episode as a GIF).
+    Render(RenderArgs),
+    /// Run episodes and print one line of metrics per episode, then the mean ± std.
+    Run(RunArgs),
+}
+
+/// Which simulator and which policy.
+#[derive(Debug, clap::Args)]
+pub struct ScenarioArgs {
+    /// Environment `boundary,L`: `fixed,6`, `periodic,6`, or numerically `1,6` / `0,6`.
+    #[arg(long)]
+    pub env: String,
+    /// Task family: `flocking` or `adversarial`.
+    #[arg(long)]
+    pub family: String,
+    /// Task features, comma-separated: flocking `v_max,v_min,d_ref,r_perc`; adversarial
+    /// `v_max,v_min,delta_h,n_o,r_atta`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub task: String,
+    /// Policy for the learning team: `random` or `scripted`.
+    #[arg(long, default_value = "random")]
+    pub policy: String,
+    /// Episode length in steps (default: the simulator's 200).
+    #[arg(long)]
+    pub steps: Option<u32>,
+    /// Agents (flocking N; adversarial per team). Default 50.
+    #[arg(long)]
+    pub agents: Option<usize>,
+    /// Seed of the first episode (episode k uses seed + k).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// PNG of the final state.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write the episode as an animated GIF.
+    #[arg(long)]
+    pub gif: Option<PathBuf>,
+    /// GIF: record every k-th step.
+    #[arg(long, default_value_t = 2)]
+    pub frame_every: u32,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Number of episodes.
+    #[arg(long, default_value_t = 5)]
+    pub episodes: u32,
+    /// Print JSON lines instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
 
 pub fn run(command: SimCommand) -> anyhow::Result<()> {
-    match command {}
+    match command {
+        SimCommand::Render(args) => render_episode(args),
+        SimCommand::Run(args) => run_episodes(args),
+    }
+}
+
+/// Parses `--env`: a boundary name or value, then L.
+pub fn parse_env(text: &str) -> Result<[f64; 2], InputError> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 2 {
+        return Err(InputError::new(format!(
+            "--env: expected `boundary,L` (e.g. fixed,6 or 0,6), got {} values",
+            parts.len()
+        )));
+    }
+    let boundary = Boundary::parse(parts[0]).map_err(|e| input("--env", e))?;
+    let length: f64 = parts[1]
+        .parse()
+        .map_err(|_| InputError::new(format!("--env: L must be a number, got `{}`", parts[1])))?;
+    Ok([boundary.feature(), length])
+}
+
+/// Parses `--task` for `family`: exactly the family's number of comma-separated numbers.
+pub fn parse_task(text: &str, family: Family) -> Result<Vec<f64>, InputError> {
+    let values = text
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| InputError::new(format!("--task: `{}` is not a number", s.trim())))
+        })
+        .collect::<Result<Vec<f64>, _>>()?;
+    let expected = family.feature_names().len();
+    if values.len() != expected {
+        return Err(InputError::new(format!(
+            "--task: expected {expected} numbers for family {family}, got {}",
+            values.len()
+        )));
+    }
+    Ok(values)
+}
+
+fn input(flag: &str, err: SimError) -> InputError {
+    match err {
+        SimError::Invalid { field, message } => {
+            let name = field.split_once('.').map_or(field, |(_, rest)| rest);
+            InputError::new(format!("{flag}: {name} {message}"))
+        }
+        other => InputError::new(format!("{flag}: {other}")),
+    }
+}
+
+/// Builds the simulator configuration from the scenario flags.
+pub fn scenario_config(args: &ScenarioArgs) -> Result<SimConfig, InputError> {
+    let family = Family::parse(&args.family).map_err(|e| input("--family", e))?;
+    let env = parse_env(&args.env)?;
+    let task = parse_task(&args.task, family)?;
+    let mut cfg = SimConfig::from_features(&env, family.name(), &task).map_err(|e| match &e {
+        SimError::Invalid { field, .. } if field.starts_with("env") => input("--env", e),
+        _ => input("--task", e),
+    })?;
+    if let Some(steps) = args.steps {
+        if steps == 0 {
+            return Err(InputError::new("--steps: must be at least 1"));
+        }
+        cfg.episode_len = steps;
+    }
+    if let Some(n) = args.agents {
+        if n == 0 {
+            return Err(InputError::new("--agents: must be at least 1"));
+        }
+        cfg.n_agents = n;
+        if let crate::sim::Task::Adversarial(a) = &mut cfg.task {
+            a.n_red = n;
+        }
+        if let crate::sim::Task::Flocking(f) = &mut cfg.task {
+            f.n_leaders = f.n_leaders.min(n);
+        }
+    }
+    cfg.validate().map_err(|e| input("--task", e))?;
+    Ok(cfg)
+}
+
+/// The policy named by `--policy`: `random` (seeded) or `scripted`. Other policies (a trained
+/// skill) plug in as any `FnMut(&[f32] obs, &mut [f32] actions)`.
+pub fn select_policy(name: &str, cfg: &SimConfig, seed: u64) -> Result<Policy, InputError> {
+    match name {
+        "random" => Ok(Box::new(policy::random(seed))),
+        "scripted" => Ok(Box::new(policy::scripted(cfg))),
+        other => Err(InputError::new(format!(
+            "--policy: unknown policy `{other}` (expected random or scripted)"
+        ))),
+    }
+}
+
+fn render_episode(args: RenderArgs) -> anyhow::Result<()> {
+    let cfg = scenario_config(&args.scenario)?;
+    if args.frame_every == 0 {
+        return Err(InputError::new("--frame-every: must be at least 1").into());
+    }
+    let mut policy = select_policy(&args.scenario.policy, &cfg, args.scenario.seed)?;
+    let mut env = Env::new(cfg)?;
+    let mut frames = Vec::new();
+    let record = args.gif.is_some();
+    env.reset(args.scenario.seed);
+    if record {
+        frames.push(Frame::capture(&env));
+    }
+    let episode = policy::run_episode(&mut env, args.scenario.seed, &mut policy, |env| {
+        if record && env.info().step % args.frame_every == 0 {
+            frames.push(Frame::capture(env));
+        }
+    });
+    render::snapshot(&env, &args.out).with_context(|| "writing the snapshot")?;
+    println!("{}", describe(0, args.scenario.seed, &episode));
+    println!("wrote {}", args.out.display());
+    if let Some(path) = &args.gif {
+        render::gif(&frames, path, 8).with_context(|| "writing the animation")?;
+        println!("wrote {} ({} frames)", path.display(), frames.len());
+    }
+    Ok(())
+}
+
+fn run_episodes(args: RunArgs) -> anyhow::Result<()> {
+    let cfg = scenario_config(&args.scenario)?;
+    if args.episodes == 0 {
+        return Err(InputError::new("--episodes: must be at least 1").into());
+    }
+    let mut policy = select_policy(&args.scenario.policy, &cfg, args.scenario.seed)?;
+    let mut env = Env::new(cfg)?;
+    let mut episodes = Vec::new();
+    for k in 0..args.episodes {
+        let seed = args.scenario.seed + u64::from(k);
+        let episode = policy::run_episode(&mut env, seed, &mut policy, |_| {});
+        if args.json {
+            let line = serde_json::json!({ "episode": k, "seed": seed, "metrics": episode });
+            println!("{line}");
+        } else {
+            println!("{}", describe(k, seed, &episode));
+        }
+        episodes.push(episode);
+    }
+    if !args.json {
+        println!("{}", summarise(&episodes));
+    }
+    Ok(())
+}
+
+fn describe(k: u32, seed: u64, episode: &Episode) -> String {
+    match episode {
+        Episode::Flocking(f) => format!(
+            "episode {k} seed {seed}: steps {} distance {:.3} distance_error {:.3} order {:.3} mean_reward {:.3}",
+            f.steps, f.distance, f.distance_error, f.order, f.mean_reward
+        ),
+        Episode::Adversarial(a) => format!(
+            "episode {k} seed {seed}: steps {} win {} green_alive {} red_alive {} kills {} losses {} self_damage {:.3} time {:.1}",
+            a.steps, a.win, a.green_alive, a.red_alive, a.kills, a.losses, a.self_damage, a.time
+        ),
+    }
+}
+
+fn summarise(episodes: &[Episode]) -> String {
+    let stat = |name: &str, values: Vec<f64>| {
+        let (mean, std) = mean_std(&values);
+        format!("{name} {mean:.3} ± {std:.3}")
+    };
+    let mut flocking = Vec::new();
+    let mut adversarial = Vec::new();
+    for episode in episodes {
+        match episode {
+            Episode::Flocking(f) => flocking.push(*f),
+            Episode::Adversarial(a) => adversarial.push(*a),
+        }
+    }
+    let parts = if adversarial.is_empty() {
+        [
+            stat("distance", flocking.iter().map(|f| f.distance).collect()),
+            stat("distance_error", flocking.iter().map(|f| f.distance_error).collect()),
+            stat("order", flocking.iter().map(|f| f.order).collect()),
+            stat("mean_reward", flocking.iter().map(|f| f.mean_reward).collect()),
+        ]
+    } else {
+        [
+            stat("win_rate", adversarial.iter().map(|a| f64::from(u8::from(a.win))).collect()),
+            stat("green_alive", adversarial.iter().map(|a| f64::from(a.green_alive)).collect()),
+            stat("red_alive", adversarial.iter().map(|a| f64::from(a.red_alive)).collect()),
+            stat("kills", adversarial.iter().map(|a| f64::from(a.kills)).collect()),
+        ]
+    };
+    format!("mean over {} episodes: {}", episodes.len(), parts.join(", "))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(env: &str, family: &str, task: &str) -> ScenarioArgs {
+        ScenarioArgs {
+            env: env.into(),
+            family: family.into(),
+            task: task.into(),
+            policy: "random".into(),
+            steps: None,
+            agents: None,
+            seed: 0,
+        }
+    }
+
+    #[test]
+    fn env_accepts_names_and_numbers() {
+        assert_eq!(parse_env("fixed,6").unwrap(), [1.0, 6.0]);
+        assert_eq!(parse_env("periodic, 4.5").unwrap(), [0.0, 4.5]);
+        assert_eq!(parse_env("1,6").unwrap(), [1.0, 6.0]);
+        assert_eq!(parse_env("0,6").unwrap(), [0.0, 6.0]);
+    }
+
+    #[test]
+    fn env_rejects_unknown_boundary_and_wrong_length() {
+        assert!(parse_env("torus,6").unwrap_err().0.starts_with("--env:"));
+        assert!(parse_env("2,6").unwrap_err().0.starts_with("--env:"));
+        assert!(parse_env("fixed").unwrap_err().0.starts_with("--env:"));
+    }
+
+    #[test]
+    fn task_of_wrong_length_names_the_family() {
+        let err = parse_task("1,0,0.4", Family::Flocking).unwrap_err();
+        assert_eq!(err.0, "--task: expected 4 numbers for family flocking, got 3");
+    }
+
+    #[test]
+    fn bad_values_and_families_are_input_errors() {
+        let err = scenario_config(&scenario("fixed,6", "flocking", "1,2,0.4,3")).unwrap_err();
+        assert!(err.0.starts_with("--task: v_min"), "{}", err.0);
+        let err = scenario_config(&scenario("fixed,-6", "flocking", "1,0,0.4,3")).unwrap_err();
+        assert!(err.0.starts_with("--env: length"), "{}", err.0);
+        let err = scenario_config(&scenario("fixed,6", "formation", "1,0,0.4,3")).unwrap_err();
+        assert!(err.0.starts_with("--family: unknown task family `formation`"), "{}", err.0);
+        let err = scenario_config(&scenario("fixed,6", "flocking", "1,x,0.4,3")).unwrap_err();
+        assert_eq!(err.0, "--task: `x` is not a number");
+    }
+
+    #[test]
+    fn unknown_policy_is_an_input_error() {
+        let cfg = scenario_config(&scenario("fixed,6", "flocking", "1,0,0.4,3")).unwrap();
+        let err = select_policy("skill.safetensors", &cfg, 0).err().unwrap();
+        assert!(err.0.starts_with("--policy: unknown policy"));
+    }
 }
