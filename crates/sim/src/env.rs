@@ -94,6 +94,9 @@ pub struct Env {
     nbr: Vec<u32>,
     nbr_dist: Vec<f64>,
     heading: Vec<Vec2>,
+    /// Per-row selections of the neighbour pass (teammates; opponents in adversarial).
+    team_tops: Vec<TopK>,
+    enemy_tops: Vec<TopK>,
     obs: Vec<f32>,
     prev_obs: Vec<f32>,
     rewards: Vec<f32>,
@@ -117,11 +120,14 @@ impl Env {
                 0,
             ),
             Task::Adversarial(a) => {
-                let grids = vec![Grid::new(&arena, cfg.n_agents), Grid::new(&arena, a.n_red)];
+                // One grid per team, with the same cells (the cross-team pass pairs them up).
+                let per_team = cfg.n_agents.max(a.n_red);
+                let grids = vec![Grid::new(&arena, per_team), Grid::new(&arena, per_team)];
                 (cfg.n_agents, None, grids, a.n_o)
             }
         };
         let n_leaders = leaders.as_ref().map_or(0, |l| l.count);
+        let adversarial = n_green < n;
         let obs_dim = cfg.obs_dim();
         let slots = n * cfg.n_h;
         let mut env = Self {
@@ -144,6 +150,8 @@ impl Env {
             nbr: vec![NONE; slots],
             nbr_dist: vec![0.0; slots],
             heading: vec![Vec2::zeros(); n],
+            team_tops: vec![TopK::new(if adversarial { cfg.n_h / 2 } else { cfg.n_h }); n],
+            enemy_tops: vec![TopK::new(if adversarial { cfg.n_h / 2 } else { 0 }); n],
             obs: vec![0.0; n * obs_dim],
             prev_obs: vec![0.0; n * obs_dim],
             rewards: vec![0.0; n],
@@ -407,14 +415,39 @@ impl Env {
         let n_h = self.cfg.n_h;
         let r2 = self.cfg.r_perc * self.cfg.r_perc;
         let adversarial = self.grids.len() > 1;
-        let k_team = if adversarial { n_h / 2 } else { n_h };
-        let mut top_team = TopK::new(k_team);
-        let mut top_enemy = TopK::new(n_h - k_team);
+        let k_team = self.team_tops.first().map_or(0, TopK::capacity);
         for i in 0..self.n {
             let v = self.vel[i];
             self.heading[i] = v / (v.norm() + 1e-8);
+            self.team_tops[i].clear();
+            self.enemy_tops[i].clear();
         }
         let arena = self.arena;
+        // The symmetric pass offers every pair within neighbouring cells once to both agents;
+        // each agent's search then continues from ring 2 (usually stopping at once).
+        let (first_ring, grids) = (
+            if self.grids[0].has_distinct_blocks() {
+                2
+            } else {
+                0
+            },
+            &self.grids,
+        );
+        if first_ring > 0 {
+            let (team, enemy) = (&mut self.team_tops, &mut self.enemy_tops);
+            for grid in grids {
+                grid.for_each_near_pair(&arena, r2, |a, b, d2| {
+                    team[a as usize].offer(d2, b);
+                    team[b as usize].offer(d2, a);
+                });
+            }
+            if adversarial {
+                grids[0].for_each_near_cross_pair(&grids[1], &arena, r2, |a, b, d2| {
+                    enemy[a as usize].offer(d2, b);
+                    enemy[b as usize].offer(d2, a);
+                });
+            }
+        }
         for i in 0..self.n {
             let o = &mut self.obs[i * self.obs_dim..(i + 1) * self.obs_dim];
             let nbr = &mut self.nbr[i * n_h..(i + 1) * n_h];
@@ -427,18 +460,28 @@ impl Env {
             }
             let team = usize::from(i >= self.n_green);
             let (p, v) = (self.pos[i], self.vel[i]);
-            top_team.clear();
-            self.grids[team].k_nearest(&arena, p, i as u32, |_| true, r2, &mut top_team);
-            top_enemy.clear();
+            let top_team = &mut self.team_tops[i];
+            grids[team].k_nearest_from(first_ring, &arena, p, i as u32, |_| true, r2, top_team);
+            let top_enemy = &mut self.enemy_tops[i];
             if adversarial {
-                self.grids[1 - team].k_nearest(&arena, p, NONE, |_| true, r2, &mut top_enemy);
+                grids[1 - team].k_nearest_from(
+                    first_ring,
+                    &arena,
+                    p,
+                    NONE,
+                    |_| true,
+                    r2,
+                    top_enemy,
+                );
             }
             let (own, slots) = o.split_at_mut(4);
             own.copy_from_slice(&[p.x as f32, p.y as f32, v.x as f32, v.y as f32]);
-            let found = top_team
-                .iter()
-                .enumerate()
-                .chain(top_enemy.iter().enumerate().map(|(s, e)| (k_team + s, e)));
+            let found = self.team_tops[i].iter().enumerate().chain(
+                self.enemy_tops[i]
+                    .iter()
+                    .enumerate()
+                    .map(|(s, e)| (k_team + s, e)),
+            );
             for (s, (d2, j)) in found {
                 nbr[s] = j;
                 dist[s] = d2.sqrt();

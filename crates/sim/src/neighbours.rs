@@ -91,6 +91,11 @@ impl TopK {
         self.len
     }
 
+    /// K.
+    pub fn capacity(&self) -> usize {
+        self.k
+    }
+
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
@@ -208,6 +213,23 @@ impl Grid {
         r2: f64,
         top: &mut TopK,
     ) {
+        self.k_nearest_from(0, arena, p, skip, accept, r2, top);
+    }
+
+    /// [`Grid::k_nearest`] over the rings `first_ring..` only: after [`Grid::for_each_near_pair`]
+    /// has offered the 3×3 block around p's cell, `first_ring = 2` completes the search (and
+    /// returns at once when the block already holds the answer).
+    #[allow(clippy::too_many_arguments)]
+    pub fn k_nearest_from(
+        &self,
+        first_ring: i64,
+        arena: &Arena,
+        p: Vec2,
+        skip: u32,
+        accept: impl Fn(u32) -> bool,
+        r2: f64,
+        top: &mut TopK,
+    ) {
         let n = self.n as i64;
         let c = self.cell;
         let cx = self.coord(p.x) as i64;
@@ -237,7 +259,7 @@ impl Grid {
             ((-cx, n - 1 - cx), (-cy, n - 1 - cy))
         };
         let max_ring = (-ox_lo).max(ox_hi).max(-oy_lo).max(oy_hi);
-        for rho in 0..=max_ring {
+        for rho in first_ring..=max_ring {
             if rho > 0 {
                 // Every cell of ring ρ is at least margin + (ρ − 1)·cell away.
                 let bound = margin + (rho - 1) as f64 * c;
@@ -338,6 +360,116 @@ impl Grid {
             if d2 <= limit && d2 < r2 && j != skip && accept(j) {
                 top.offer(d2, j);
                 limit = top.limit(r2);
+            }
+        }
+    }
+
+    /// Whether [`Grid::for_each_near_pair`] applies: the 3×3 cells around any cell are distinct
+    /// (a periodic grid needs at least 3 cells per side).
+    pub fn has_distinct_blocks(&self) -> bool {
+        !self.periodic || self.n >= 3
+    }
+
+    /// The cell at offset (dx, dy) ∈ [−1, 1]² from cell (x, y), if it exists.
+    #[inline]
+    fn neighbour_cell(&self, x: i64, y: i64, dx: i64, dy: i64) -> Option<usize> {
+        let n = self.n as i64;
+        let (mut nx, mut ny) = (x + dx, y + dy);
+        if self.periodic {
+            nx = wrap_index(nx, n);
+            ny = wrap_index(ny, n);
+        } else if nx < 0 || ny < 0 || nx >= n || ny >= n {
+            return None;
+        }
+        Some((ny * n + nx) as usize)
+    }
+
+    /// Calls `f(i, j, distance²)` once for every unordered pair of distinct members whose cells
+    /// are at most one cell apart (Chebyshev) and whose distance² is below `r2`: the symmetric
+    /// half of the K-nearest search, each distance computed once for both agents. Needs
+    /// [`Grid::has_distinct_blocks`].
+    pub fn for_each_near_pair(&self, arena: &Arena, r2: f64, mut f: impl FnMut(u32, u32, f64)) {
+        debug_assert!(self.has_distinct_blocks());
+        // Each unordered pair of neighbouring cells once: self, E, NE, N, NW.
+        const HALF: [(i64, i64); 4] = [(1, 0), (1, 1), (0, 1), (-1, 1)];
+        let n = self.n as i64;
+        for y in 0..n {
+            for x in 0..n {
+                let c = (y * n + x) as usize;
+                let own = self.start[c] as usize..self.start[c + 1] as usize;
+                for a in own.clone() {
+                    for b in a + 1..own.end {
+                        let d = arena.delta(self.pts[a], self.pts[b]);
+                        let d2 = d.x * d.x + d.y * d.y;
+                        if d2 < r2 {
+                            f(self.items[a], self.items[b], d2);
+                        }
+                    }
+                }
+                for (dx, dy) in HALF {
+                    if let Some(c2) = self.neighbour_cell(x, y, dx, dy) {
+                        self.cell_pairs(self, own.clone(), c2, arena, r2, &mut f);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Calls `f(i, j, distance²)` once for every member i of this grid and member j of `other`
+    /// (same geometry) whose cells are at most one apart, with distance² below `r2`.
+    pub fn for_each_near_cross_pair(
+        &self,
+        other: &Grid,
+        arena: &Arena,
+        r2: f64,
+        mut f: impl FnMut(u32, u32, f64),
+    ) {
+        debug_assert!(self.has_distinct_blocks() && self.n == other.n);
+        let n = self.n as i64;
+        for y in 0..n {
+            for x in 0..n {
+                let c = (y * n + x) as usize;
+                let own = self.start[c] as usize..self.start[c + 1] as usize;
+                if own.is_empty() {
+                    continue;
+                }
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        if let Some(c2) = self.neighbour_cell(x, y, dx, dy) {
+                            self.cell_pairs(other, own.clone(), c2, arena, r2, &mut f);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// All pairs between entries `own` of this grid and cell `c2` of `other`.
+    #[inline(always)]
+    fn cell_pairs(
+        &self,
+        other: &Grid,
+        own: std::ops::Range<usize>,
+        c2: usize,
+        arena: &Arena,
+        r2: f64,
+        f: &mut impl FnMut(u32, u32, f64),
+    ) {
+        let theirs = other.start[c2] as usize..other.start[c2 + 1] as usize;
+        if theirs.is_empty() {
+            return;
+        }
+        for a in own {
+            let (pa, ia) = (self.pts[a], self.items[a]);
+            for (q, &ib) in other.pts[theirs.clone()]
+                .iter()
+                .zip(&other.items[theirs.clone()])
+            {
+                let d = arena.delta(pa, *q);
+                let d2 = d.x * d.x + d.y * d.y;
+                if d2 < r2 {
+                    f(ia, ib, d2);
+                }
             }
         }
     }

@@ -216,3 +216,54 @@ proptest! {
         }
     }
 }
+
+/// The ≤ k nearest alive agents of `rows` to agent i within r_perc, by brute force.
+fn brute_force_neighbours(e: &Env, i: usize, rows: std::ops::Range<usize>, k: usize) -> Vec<u32> {
+    let r = e.config().r_perc;
+    let mut all: Vec<(f64, u32)> = rows
+        .filter(|&j| j != i && (e.alive()[j] || e.died()[j]))
+        .map(|j| {
+            let d = e.arena().delta(e.positions()[i], e.positions()[j]);
+            (d.x * d.x + d.y * d.y, j as u32)
+        })
+        .filter(|&(d2, _)| d2 < r * r)
+        .collect();
+    all.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    all.into_iter().take(k).map(|(_, j)| j).collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn neighbour_lists_equal_brute_force(cfg in configs(), seed in any::<u64>(), steps in 0usize..30, n_h in 1usize..5, r_perc in 0.3..6.0f64) {
+        let mut cfg = cfg;
+        let adversarial = matches!(cfg.task, skillgraph_sim::Task::Adversarial(_));
+        cfg.n_h = if adversarial { 2 * n_h } else { n_h };
+        cfg.r_perc = r_perc;
+        let mut e = Env::new(cfg).unwrap();
+        e.reset(seed);
+        let mut act = policy::random(seed);
+        let mut actions = vec![0.0; e.n_agents() * 2];
+        for _ in 0..steps {
+            act(e.obs(), &mut actions);
+            e.step(&actions);
+        }
+        let n = e.n_agents();
+        let g = e.n_green();
+        for i in 0..n {
+            if !(e.alive()[i] || e.died()[i]) {
+                continue;
+            }
+            let slots = e.neighbours(i);
+            let listed = |range: std::ops::Range<usize>| -> Vec<u32> { slots[range].iter().copied().take_while(|&j| j != skillgraph_sim::NONE).collect() };
+            if adversarial {
+                let (own, other) = if i < g { (0..g, g..n) } else { (g..n, 0..g) };
+                prop_assert_eq!(listed(0..n_h), brute_force_neighbours(&e, i, own, n_h), "teammates of {}", i);
+                prop_assert_eq!(listed(n_h..2 * n_h), brute_force_neighbours(&e, i, other, n_h), "enemies of {}", i);
+            } else {
+                prop_assert_eq!(listed(0..n_h), brute_force_neighbours(&e, i, 0..n, n_h), "neighbours of {}", i);
+            }
+        }
+    }
+}
