@@ -86,8 +86,9 @@ pub struct SoftSampling {
 
 /// How far beyond the library's normalised bounds virtual soft samples are drawn.
 pub const VIRTUAL_SPAN: f64 = 0.25;
-/// Draws of a virtual sample before falling back to a real outside sample.
-const VIRTUAL_TRIES: usize = 8;
+/// Each step draws `batch / VIRTUAL_POOL_DIVISOR` virtual points per kind; every virtual soft row
+/// pairs one of them with its skill, so few extra entities are encoded.
+const VIRTUAL_POOL_DIVISOR: usize = 4;
 
 /// One training step's rows. Entity rows index `[env rows | task rows | skills]`, where env rows are
 /// the distinct real samples used followed by the virtual ones (likewise tasks); relation rows index
@@ -128,10 +129,33 @@ fn draw(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64)) -> f64 {
     }
 }
 
-/// Index of ordered pair `p` of distinct items among `n`: `(i, j)` with `i ≠ j`.
-fn pair(p: usize, n: usize) -> (usize, usize) {
-    let (i, r) = (p / (n - 1), p % (n - 1));
-    (i, if r >= i { r + 1 } else { r })
+/// Index of the ordered pair `(i, j)`, `i ≠ j`, among `n` items in `0..n(n−1)`.
+fn pair_index(i: usize, j: usize, n: usize) -> usize {
+    i * (n - 1) + if j > i { j - 1 } else { j }
+}
+
+/// Two distinct samples for an entity-to-entity negative, drawn from a step's positives (falling
+/// back to any sample), with the index of their ordered pair; `None` for the pair in a library with
+/// a single sample, whose only pair is the sample with itself.
+fn pair_among(pos: &[(u32, u32)], n: usize, rng: &mut ChaCha8Rng) -> (u32, u32, Option<usize>) {
+    if n < 2 {
+        return (0, 0, None);
+    }
+    let draw = |rng: &mut ChaCha8Rng, k: usize| -> u32 {
+        if k < 8 {
+            pos[rng.random_range(0..pos.len())].0
+        } else {
+            rng.random_range(0..n) as u32
+        }
+    };
+    let mut k = 0;
+    loop {
+        let (i, j) = (draw(rng, k), draw(rng, k));
+        if i != j {
+            return (i, j, Some(pair_index(i as usize, j as usize, n)));
+        }
+        k += 1;
+    }
 }
 
 /// Tracks which samples a step uses and their row in the encoded block.
@@ -423,42 +447,28 @@ impl SampleLibrary {
     }
 
     /// A virtual environment point: a random sample's categorical features with every numeric
-    /// feature drawn uniformly in the normalised bounds widened by [`VIRTUAL_SPAN`]; `None` when
-    /// the draws keep landing inside `class`.
-    fn virtual_env(&self, class: usize, rng: &mut ChaCha8Rng) -> Option<Vec<f64>> {
-        (0..VIRTUAL_TRIES).find_map(|_| {
-            let mut p = self.env_norm[rng.random_range(0..self.n_env())].clone();
-            for (j, x) in p.iter_mut().enumerate() {
-                if !self.env_categorical[j] {
-                    *x = rng.random_range(-VIRTUAL_SPAN..1.0 + VIRTUAL_SPAN);
-                }
+    /// feature drawn uniformly in the normalised bounds widened by [`VIRTUAL_SPAN`].
+    fn virtual_env(&self, rng: &mut ChaCha8Rng) -> Vec<f64> {
+        let mut p = self.env_norm[rng.random_range(0..self.n_env())].clone();
+        for (j, x) in p.iter_mut().enumerate() {
+            if !self.env_categorical[j] {
+                *x = rng.random_range(-VIRTUAL_SPAN..1.0 + VIRTUAL_SPAN);
             }
-            let inside = p
-                .iter()
-                .zip(&self.env_class_norm[class])
-                .all(|(x, (lo, hi))| x >= lo && x <= hi);
-            (!inside).then_some(p)
-        })
+        }
+        p
     }
 
     /// A virtual task point of a random family (see [`Self::virtual_env`]).
-    fn virtual_task(&self, class: usize, rng: &mut ChaCha8Rng) -> Option<(Vec<f64>, usize)> {
-        (0..VIRTUAL_TRIES).find_map(|_| {
-            let src = rng.random_range(0..self.n_task());
-            let fam = self.task_family[src];
-            let mut p = self.task_norm[src].clone();
-            for (j, &slot) in self.family_slots[fam].iter().enumerate() {
-                if !self.family_categorical[fam][j] {
-                    p[slot] = rng.random_range(-VIRTUAL_SPAN..1.0 + VIRTUAL_SPAN);
-                }
+    fn virtual_task(&self, rng: &mut ChaCha8Rng) -> (Vec<f64>, usize) {
+        let src = rng.random_range(0..self.n_task());
+        let fam = self.task_family[src];
+        let mut p = self.task_norm[src].clone();
+        for (j, &slot) in self.family_slots[fam].iter().enumerate() {
+            if !self.family_categorical[fam][j] {
+                p[slot] = rng.random_range(-VIRTUAL_SPAN..1.0 + VIRTUAL_SPAN);
             }
-            let inside = self.task_class_family[class] == fam
-                && self.family_slots[fam]
-                    .iter()
-                    .zip(&self.task_class_norm[class])
-                    .all(|(&slot, (lo, hi))| p[slot] >= *lo && p[slot] <= *hi);
-            (!inside).then_some((p, fam))
-        })
+        }
+        (p, fam)
     }
 
     /// Margin of a virtual env point from a class: the weighted distance to the class box.
@@ -516,9 +526,15 @@ impl SampleLibrary {
         let mut rel_d = Vec::with_capacity(rows);
         let mut soft_margin = Vec::with_capacity(2 * batch);
         let mut soft_virtual = Vec::with_capacity(2 * batch);
-        let mut virtual_env_inputs: Vec<f32> = Vec::new();
-        let mut virtual_task_inputs: Vec<f32> = Vec::new();
-        let (mut n_venv, mut n_vtask) = (0u32, 0u32);
+        let pool = (batch / VIRTUAL_POOL_DIVISOR).max(1);
+        let (venv, vtask): (Vec<Vec<f64>>, Vec<(Vec<f64>, usize)>) = if virtual_fraction > 0.0 {
+            (
+                (0..pool).map(|_| self.virtual_env(rng)).collect(),
+                (0..pool).map(|_| self.virtual_task(rng)).collect(),
+            )
+        } else {
+            (Vec::new(), Vec::new())
+        };
         let mut push = |h: Ent, w: u32, d: u32, t: Ent| {
             ents.push((h, t));
             rel_w.push(w);
@@ -539,17 +555,13 @@ impl SampleLibrary {
         }
         for &(e, s) in &env_pos {
             let class = self.skill_env_class[s as usize];
-            let virt = if rng.random_bool(virtual_fraction) {
-                self.virtual_env(class, rng)
-            } else {
-                None
-            };
-            soft_virtual.push(if virt.is_some() { 1.0 } else { 0.0 });
-            if let Some(p) = virt {
-                soft_margin.push(self.env_class_margin(&p, class) as f32);
-                virtual_env_inputs.extend(p.iter().map(|&x| x as f32));
-                push(Ent::VirtualEnv(n_venv), s, s, Ent::Skill(s));
-                n_venv += 1;
+            let virt = !venv.is_empty() && rng.random_bool(virtual_fraction);
+            soft_virtual.push(if virt { 1.0 } else { 0.0 });
+            if virt {
+                // A pool point inside the skill's class has δ = 0: its target is a positive's.
+                let k = rng.random_range(0..venv.len());
+                soft_margin.push(self.env_class_margin(&venv[k], class) as f32);
+                push(Ent::VirtualEnv(k as u32), s, s, Ent::Skill(s));
                 continue;
             }
             // A library with a single class has no outside samples: the soft row degenerates to the
@@ -568,17 +580,13 @@ impl SampleLibrary {
         }
         for &(t, s) in &task_pos {
             let class = self.skill_task_class[s as usize];
-            let virt = if rng.random_bool(virtual_fraction) {
-                self.virtual_task(class, rng)
-            } else {
-                None
-            };
-            soft_virtual.push(if virt.is_some() { 1.0 } else { 0.0 });
-            if let Some((p, fam)) = virt {
-                soft_margin.push(self.task_class_margin(&p, fam, class) as f32);
-                self.task_input_of(&p, fam, &mut virtual_task_inputs);
-                push(Ent::VirtualTask(n_vtask), n + s, n + s, Ent::Skill(s));
-                n_vtask += 1;
+            let virt = !vtask.is_empty() && rng.random_bool(virtual_fraction);
+            soft_virtual.push(if virt { 1.0 } else { 0.0 });
+            if virt {
+                let k = rng.random_range(0..vtask.len());
+                let (p, fam) = &vtask[k];
+                soft_margin.push(self.task_class_margin(p, *fam, class) as f32);
+                push(Ent::VirtualTask(k as u32), n + s, n + s, Ent::Skill(s));
                 continue;
             }
             let others = &self.task_outside[class];
@@ -603,17 +611,17 @@ impl SampleLibrary {
         for &(t, s) in &task_pos {
             push(Ent::Task(t), s, s, Ent::Skill(s));
         }
+        // Entity-to-entity pairs are drawn among the step's positive samples, which are uniform over
+        // all samples, so their encodings are reused; each pair keeps its fixed relation.
         for _ in 0..batch {
-            let p = rng.random_range(0..self.env_pair_rel.len());
-            let (i, j) = pair(p, self.n_env());
-            let (ws, ds) = self.env_pair_rel[p];
-            push(Ent::Env(i as u32), ws, ds, Ent::Env(j as u32));
+            let (i, j, p) = pair_among(&env_pos, self.n_env(), rng);
+            let (ws, ds) = p.map_or((0, 0), |p| self.env_pair_rel[p]);
+            push(Ent::Env(i), ws, ds, Ent::Env(j));
         }
         for _ in 0..batch {
-            let p = rng.random_range(0..self.task_pair_rel.len());
-            let (i, j) = pair(p, self.n_task());
-            let (ws, ds) = self.task_pair_rel[p];
-            push(Ent::Task(i as u32), n + ws, n + ds, Ent::Task(j as u32));
+            let (i, j, p) = pair_among(&task_pos, self.n_task(), rng);
+            let (ws, ds) = p.map_or((0, 0), |p| self.task_pair_rel[p]);
+            push(Ent::Task(i), n + ws, n + ds, Ent::Task(j));
         }
 
         // Rows of the real samples in first-use order, then the virtual ones.
@@ -635,6 +643,7 @@ impl SampleLibrary {
         let offsets = {
             let ne = env_used.len() as u32;
             let nt = task_used.len() as u32;
+            let (n_venv, n_vtask) = (venv.len() as u32, vtask.len() as u32);
             [
                 0,
                 ne,
@@ -656,15 +665,21 @@ impl SampleLibrary {
             batch,
             head: ids.iter().map(|&(h, _)| place(h)).collect(),
             tail: ids.iter().map(|&(_, t)| place(t)).collect(),
-            env_inputs: gather(&self.env_input, self.env_dim, &env_used, virtual_env_inputs),
-            task_inputs: gather(
-                &self.task_input,
-                self.task_dim,
-                &task_used,
-                virtual_task_inputs,
+            env_inputs: gather(
+                &self.env_input,
+                self.env_dim,
+                &env_used,
+                venv.iter().flatten().map(|&x| x as f32).collect(),
             ),
-            virtual_env: n_venv as usize,
-            virtual_task: n_vtask as usize,
+            task_inputs: gather(&self.task_input, self.task_dim, &task_used, {
+                let mut v = Vec::new();
+                for (p, fam) in &vtask {
+                    self.task_input_of(p, *fam, &mut v);
+                }
+                v
+            }),
+            virtual_env: venv.len(),
+            virtual_task: vtask.len(),
             env_used,
             task_used,
             rel_w,
@@ -825,13 +840,16 @@ mod tests {
     }
 
     #[test]
-    fn ordered_pairs_skip_the_diagonal() {
+    fn ordered_pairs_index_the_pair_table_one_to_one() {
         let n = 4;
-        let pairs: Vec<_> = (0..n * (n - 1)).map(|p| pair(p, n)).collect();
-        assert!(pairs.iter().all(|(i, j)| i != j));
-        let mut sorted = pairs.clone();
-        sorted.sort();
-        sorted.dedup();
-        assert_eq!(sorted.len(), 12);
+        let mut idx: Vec<usize> = (0..n)
+            .flat_map(|i| {
+                (0..n)
+                    .filter(move |&j| j != i)
+                    .map(move |j| pair_index(i, j, n))
+            })
+            .collect();
+        idx.sort();
+        assert_eq!(idx, (0..n * (n - 1)).collect::<Vec<_>>());
     }
 }
