@@ -23,6 +23,9 @@ pub struct GraphBenchArgs {
     /// Largest synthetic library size (1 000, 10 000, 100 000 by default).
     #[arg(long, default_value_t = 100_000)]
     pub max_skills: usize,
+    /// Use the stored model of the current library instead of training (no training figures).
+    #[arg(long)]
+    pub reuse_model: bool,
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -94,23 +97,27 @@ fn paper_cases(model: &GraphModel, paths: &Paths) -> anyhow::Result<(Vec<Query>,
 
 pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     let library = Library::load(&args.paths.library)?;
-    let cfg = TrainConfig::default();
-    let start = Instant::now();
-    let model = train(&library, &cfg, &mut |_| {})?;
-    let train_s = start.elapsed().as_secs_f64();
-    let stats = &model.meta().stats;
+    let stored = if args.reuse_model { crate::cli::graph::find_model(&args.paths, &library)? } else { None };
+    let model = match stored {
+        Some(model) => model,
+        None => {
+            let start = Instant::now();
+            let model = train(&library, &TrainConfig::default(), &mut |_| {})?;
+            let train_s = start.elapsed().as_secs_f64();
+            let stats = &model.meta().stats;
+            println!("graph_train_seconds {train_s:.2} s");
+            println!("graph_train_iterations {} iterations", stats.iterations_run);
+            println!("graph_train_steps {} steps", stats.steps);
+            println!("graph_step_ms {:.2} ms", stats.mean_step_ms);
+            println!("graph_step_speedup_vs_reference {:.1} x", REF_STEP_MS / stats.mean_step_ms);
+            println!("graph_train_speedup_vs_reference {:.1} x", REF_TRAIN_SECONDS / train_s);
+            println!("graph_distinct_entities_per_step {:.0} entities", stats.mean_distinct_entities);
+            model
+        }
+    };
     let quality = model.quality();
-    println!("graph_train_seconds {train_s:.2} s");
-    println!("graph_train_iterations {} iterations", stats.iterations_run);
-    println!("graph_train_steps {} steps", stats.steps);
-    println!(
-        "graph_quality_centres_first {} of {}",
-        quality.centres_first, quality.skills
-    );
-    println!(
-        "graph_quality_min_centre_score {:.4} score",
-        quality.min_centre_score
-    );
+    println!("graph_quality_centres_first {} of {}", quality.centres_first, quality.skills);
+    println!("graph_quality_min_centre_score {:.4} score", quality.min_centre_score);
     let (paper, passed) = paper_cases(&model, &args.paths)?;
     println!("graph_paper_cases_passed {passed} of {}", paper.len());
     println!("graph_step_ms {:.2} ms", stats.mean_step_ms);
