@@ -105,6 +105,16 @@ pub enum Evaluation {
     Adversarial(AdversarialEval),
 }
 
+impl Evaluation {
+    /// Mean per-step reward of the learning group: the return a run maximises.
+    pub fn reward(&self) -> f64 {
+        match self {
+            Evaluation::Flocking(f) => f.reward.mean,
+            Evaluation::Adversarial(a) => a.reward.mean,
+        }
+    }
+}
+
 /// Runs `cfg.episodes` deterministic episodes of `actor` in parallel (episode k seeded
 /// `first_seed + k`) and, if `snapshot` is given, renders episode 0's final state there.
 pub fn evaluate(

@@ -2,12 +2,14 @@
 //! buffer, training, evaluation and fine-tuning of swarm skills.
 
 pub mod adam;
+pub mod bars;
 pub mod buffer;
 pub mod curve;
 pub mod error;
 pub mod evaluate;
 pub mod exploration;
 pub mod maddpg;
+pub mod malloc;
 pub mod mlp;
 pub mod network;
 pub mod ops;

@@ -1,9 +1,11 @@
 //! One complete skill-training run, shared by the CLI, the library trainer and refine jobs:
-//! rounds until the episode budget, periodic checkpoints, then the skill, its curve and evaluation.
+//! rounds until the episode budget, checkpoints, optional probe evaluations (keeping the best
+//! policy by evaluation return), then the skill, its curve and its final evaluation.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::curve::Curve;
@@ -12,14 +14,52 @@ use crate::skill::Skill;
 use crate::train::{RoundLog, Trainer};
 use crate::MarlError;
 
+/// Seed of the first probe episode: disjoint from the final evaluation's 200…219, so choosing
+/// the best probe does not tune on the reported figures.
+pub const PROBE_FIRST_SEED: u64 = 100;
+
+/// Periodic short evaluations during training.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Probe {
+    /// Evaluate after every this many episodes (and at the end).
+    pub every: usize,
+    pub eval: EvalConfig,
+    /// Ship the probed policy with the highest evaluation return instead of the last one.
+    pub keep_best: bool,
+}
+
+impl Probe {
+    /// `episodes` deterministic episodes every `every` episodes, seeds from [`PROBE_FIRST_SEED`].
+    pub fn new(every: usize, episodes: usize, keep_best: bool) -> Self {
+        let eval = EvalConfig {
+            episodes,
+            first_seed: PROBE_FIRST_SEED,
+            ..EvalConfig::default()
+        };
+        Self {
+            every,
+            eval,
+            keep_best,
+        }
+    }
+}
+
 /// Where and how to checkpoint and evaluate.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     /// Trainer checkpoint (networks, targets, Adam) written every `checkpoint_every` episodes.
     pub checkpoint: Option<PathBuf>,
     pub eval: EvalConfig,
+    pub probe: Option<Probe>,
     /// Free-form provenance stored in the skill's `training` metadata (e.g. the base skill).
     pub provenance: Option<serde_json::Value>,
+}
+
+/// One probe evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProbePoint {
+    pub episode: usize,
+    pub evaluation: Evaluation,
 }
 
 /// What a finished run produced.
@@ -28,14 +68,23 @@ pub struct TrainedSkill {
     pub skill: Skill,
     pub curve: Curve,
     pub evaluation: Evaluation,
+    pub probes: Vec<ProbePoint>,
+    /// The episode whose policy was shipped (the last one unless a better probe was kept).
+    pub selected_episode: usize,
     pub episodes: usize,
     pub train_s: f64,
 }
 
-fn training_meta(trainer: &Trainer, opts: &RunOptions, train_s: f64) -> serde_json::Value {
+fn training_meta(
+    trainer: &Trainer,
+    opts: &RunOptions,
+    train_s: f64,
+    episode: usize,
+) -> serde_json::Value {
     json!({
         "algorithm": "local-maddpg",
         "episodes": trainer.episodes_done(),
+        "selected_episode": episode,
         "train_seconds": train_s,
         "config": trainer.config(),
         "sim": trainer.sim(),
@@ -51,26 +100,59 @@ pub fn run(
 ) -> Result<TrainedSkill, MarlError> {
     let started = Instant::now();
     let mut curve = Curve::default();
+    let mut probes = Vec::new();
+    let mut best: Option<(f64, usize, Skill)> = None;
     let every = trainer.config().checkpoint_every.max(1);
+    let crossed = |before: usize, after: usize, step: usize| before / step != after / step;
     while !trainer.finished() {
         let before = trainer.episodes_done();
         let log = trainer.train_round()?;
         on_round(&log);
         curve.push(log);
+        let (done, finished) = (trainer.episodes_done(), trainer.finished());
+        if let Some(probe) = &opts.probe {
+            if crossed(before, done, probe.every.max(1)) || finished {
+                let evaluation =
+                    evaluate(trainer.learner().actor(), trainer.sim(), &probe.eval, None)?;
+                probes.push(ProbePoint {
+                    episode: done,
+                    evaluation,
+                });
+                let score = evaluation.reward();
+                if probe.keep_best && best.as_ref().is_none_or(|(s, _, _)| score > *s) {
+                    let meta = training_meta(&trainer, opts, started.elapsed().as_secs_f64(), done);
+                    best = Some((score, done, trainer.skill(meta, false)));
+                }
+            }
+        }
         if let Some(path) = &opts.checkpoint {
-            if before / every != trainer.episodes_done() / every || trainer.finished() {
-                let meta = training_meta(&trainer, opts, started.elapsed().as_secs_f64());
+            if crossed(before, done, every) || finished {
+                let meta = training_meta(&trainer, opts, started.elapsed().as_secs_f64(), done);
                 trainer.skill(meta, true).save(path)?;
             }
         }
     }
     let train_s = started.elapsed().as_secs_f64();
-    let skill = trainer.skill(training_meta(&trainer, opts, train_s), false);
+    let (skill, selected_episode) = match best {
+        Some((_, episode, mut skill)) => {
+            skill.meta.training = training_meta(&trainer, opts, train_s, episode);
+            (skill, episode)
+        }
+        None => {
+            let done = trainer.episodes_done();
+            (
+                trainer.skill(training_meta(&trainer, opts, train_s, done), false),
+                done,
+            )
+        }
+    };
     let evaluation = evaluate(&skill.actor, trainer.sim(), &opts.eval, None)?;
     Ok(TrainedSkill {
         skill,
         curve,
         evaluation,
+        probes,
+        selected_episode,
         episodes: trainer.episodes_done(),
         train_s,
     })

@@ -1,0 +1,111 @@
+//! The evaluation bars a shipped skill must pass (issue 5 item 4, docs/library.md): flocking
+//! distance error and order over the last 100 steps, adversarial red survivors and win rate.
+
+use serde::{Deserialize, Serialize};
+
+use crate::evaluate::Evaluation;
+
+/// Flocking: mean |d_ij − d_ref| ≤ 0.25·d_ref over the last 100 steps.
+pub const FLOCKING_MAX_ERROR_RATIO: f64 = 0.25;
+/// Flocking: order (mean neighbour velocity cosine) ≥ 0.98 over the last 100 steps.
+pub const FLOCKING_MIN_ORDER: f64 = 0.98;
+/// Adversarial: at most 20 of 50 red alive on average (the reference leaves 22.1 at L = 6).
+pub const ADVERSARIAL_MAX_RED_ALIVE: f64 = 20.0;
+/// Adversarial goal (reported, the paper's Fig. 6b): green wins at least half the episodes.
+pub const ADVERSARIAL_GOAL_WIN_RATE: f64 = 0.5;
+
+/// One criterion of a bar.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Criterion {
+    pub name: String,
+    pub value: f64,
+    /// Human-readable bar, e.g. `≤ 0.25`.
+    pub bar: String,
+    pub passed: bool,
+    /// A goal that is reported but does not decide `passed` of the bar.
+    pub goal_only: bool,
+}
+
+/// Whether an evaluation passes its family's bar.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BarCheck {
+    pub passed: bool,
+    pub criteria: Vec<Criterion>,
+}
+
+fn at_most(name: &str, value: f64, bar: f64, goal_only: bool) -> Criterion {
+    Criterion {
+        name: name.into(),
+        value,
+        bar: format!("≤ {bar}"),
+        passed: value <= bar,
+        goal_only,
+    }
+}
+
+fn at_least(name: &str, value: f64, bar: f64, goal_only: bool) -> Criterion {
+    Criterion {
+        name: name.into(),
+        value,
+        bar: format!("≥ {bar}"),
+        passed: value >= bar,
+        goal_only,
+    }
+}
+
+/// Checks `evaluation` against the bars above.
+pub fn check(evaluation: &Evaluation) -> BarCheck {
+    let criteria = match evaluation {
+        Evaluation::Flocking(f) => vec![
+            at_most(
+                "distance_error_ratio",
+                f.distance_error_ratio.mean,
+                FLOCKING_MAX_ERROR_RATIO,
+                false,
+            ),
+            at_least("order", f.order.mean, FLOCKING_MIN_ORDER, false),
+        ],
+        Evaluation::Adversarial(a) => vec![
+            at_most(
+                "red_alive",
+                a.red_alive.mean,
+                ADVERSARIAL_MAX_RED_ALIVE,
+                false,
+            ),
+            at_least("win_rate", a.win_rate, ADVERSARIAL_GOAL_WIN_RATE, true),
+        ],
+    };
+    let passed = criteria.iter().all(|c| c.passed || c.goal_only);
+    BarCheck { passed, criteria }
+}
+
+impl std::fmt::Display for BarCheck {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let parts: Vec<String> = self
+            .criteria
+            .iter()
+            .map(|c| {
+                let mark = if c.passed {
+                    "ok"
+                } else if c.goal_only {
+                    "goal missed"
+                } else {
+                    "FAIL"
+                };
+                format!(
+                    "{} {:.3} (bar {}{}: {mark})",
+                    c.name,
+                    c.value,
+                    c.bar,
+                    if c.goal_only { ", goal" } else { "" }
+                )
+            })
+            .collect();
+        write!(
+            f,
+            "{}: {}",
+            if self.passed { "PASS" } else { "FAIL" },
+            parts.join(", ")
+        )
+    }
+}

@@ -1,0 +1,28 @@
+//! Allocator tuning for the update loop: candle allocates and frees activation buffers of
+//! ≥ 128 KiB dozens of times per update, which glibc would map and unmap every time.
+
+use std::sync::Once;
+
+/// Keep blocks up to this size in the heap instead of fresh mappings (bytes).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+const MMAP_THRESHOLD: libc::c_int = 64 << 20;
+/// Trim the heap top only beyond this much free memory (bytes).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+const TRIM_THRESHOLD: libc::c_int = 256 << 20;
+
+static TUNE: Once = Once::new();
+
+/// Raises glibc's mmap and trim thresholds once per process so the update loop reuses heap
+/// memory instead of page-faulting on every buffer (measured: about a tenth of CPU time, more
+/// wall time on a busy machine). A no-op on other platforms.
+pub fn tune_for_training() {
+    TUNE.call_once(|| {
+        #[cfg(all(target_os = "linux", target_env = "gnu"))]
+        // SAFETY: mallopt only changes allocator parameters; called once, before the training
+        // threads allocate, and any failure leaves glibc's defaults in place.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD);
+        }
+    });
+}
