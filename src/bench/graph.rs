@@ -120,19 +120,6 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     println!("graph_quality_min_centre_score {:.4} score", quality.min_centre_score);
     let (paper, passed) = paper_cases(&model, &args.paths)?;
     println!("graph_paper_cases_passed {passed} of {}", paper.len());
-    println!("graph_step_ms {:.2} ms", stats.mean_step_ms);
-    println!(
-        "graph_step_speedup_vs_reference {:.1} x",
-        REF_STEP_MS / stats.mean_step_ms
-    );
-    println!(
-        "graph_train_speedup_vs_reference {:.1} x",
-        REF_TRAIN_SECONDS / train_s
-    );
-    println!(
-        "graph_distinct_entities_per_step {:.0} entities",
-        stats.mean_distinct_entities
-    );
 
     let (p50, p99) = latency(&model, &paper, args.queries);
     println!("query_us_p50 {p50:.1} us");
