@@ -252,19 +252,47 @@ fn summarise(episodes: &[Episode]) -> String {
     let parts = if adversarial.is_empty() {
         [
             stat("distance", flocking.iter().map(|f| f.distance).collect()),
-            stat("distance_error", flocking.iter().map(|f| f.distance_error).collect()),
+            stat(
+                "distance_error",
+                flocking.iter().map(|f| f.distance_error).collect(),
+            ),
             stat("order", flocking.iter().map(|f| f.order).collect()),
-            stat("mean_reward", flocking.iter().map(|f| f.mean_reward).collect()),
+            stat(
+                "mean_reward",
+                flocking.iter().map(|f| f.mean_reward).collect(),
+            ),
         ]
     } else {
         [
-            stat("win_rate", adversarial.iter().map(|a| f64::from(u8::from(a.win))).collect()),
-            stat("green_alive", adversarial.iter().map(|a| f64::from(a.green_alive)).collect()),
-            stat("red_alive", adversarial.iter().map(|a| f64::from(a.red_alive)).collect()),
-            stat("kills", adversarial.iter().map(|a| f64::from(a.kills)).collect()),
+            stat(
+                "win_rate",
+                adversarial
+                    .iter()
+                    .map(|a| f64::from(u8::from(a.win)))
+                    .collect(),
+            ),
+            stat(
+                "green_alive",
+                adversarial
+                    .iter()
+                    .map(|a| f64::from(a.green_alive))
+                    .collect(),
+            ),
+            stat(
+                "red_alive",
+                adversarial.iter().map(|a| f64::from(a.red_alive)).collect(),
+            ),
+            stat(
+                "kills",
+                adversarial.iter().map(|a| f64::from(a.kills)).collect(),
+            ),
         ]
     };
-    format!("mean over {} episodes: {}", episodes.len(), parts.join(", "))
+    format!(
+        "mean over {} episodes: {}",
+        episodes.len(),
+        parts.join(", ")
+    )
 }
 
 #[cfg(test)]
@@ -301,7 +329,10 @@ mod tests {
     #[test]
     fn task_of_wrong_length_names_the_family() {
         let err = parse_task("1,0,0.4", Family::Flocking).unwrap_err();
-        assert_eq!(err.0, "--task: expected 4 numbers for family flocking, got 3");
+        assert_eq!(
+            err.0,
+            "--task: expected 4 numbers for family flocking, got 3"
+        );
     }
 
     #[test]
@@ -311,7 +342,12 @@ mod tests {
         let err = scenario_config(&scenario("fixed,-6", "flocking", "1,0,0.4,3")).unwrap_err();
         assert!(err.0.starts_with("--env: length"), "{}", err.0);
         let err = scenario_config(&scenario("fixed,6", "formation", "1,0,0.4,3")).unwrap_err();
-        assert!(err.0.starts_with("--family: unknown task family `formation`"), "{}", err.0);
+        assert!(
+            err.0
+                .starts_with("--family: unknown task family `formation`"),
+            "{}",
+            err.0
+        );
         let err = scenario_config(&scenario("fixed,6", "flocking", "1,x,0.4,3")).unwrap_err();
         assert_eq!(err.0, "--task: `x` is not a number");
     }
