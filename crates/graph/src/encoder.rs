@@ -247,11 +247,7 @@ impl Encoder {
                 }
             } else {
                 for (xr, yr) in h.chunks_exact(l.in_dim).zip(y.chunks_exact_mut(l.out_dim)) {
-                    for (xi, wrow) in xr.iter().zip(wt.chunks_exact(l.out_dim)) {
-                        for (yo, w) in yr.iter_mut().zip(wrow) {
-                            *yo += xi * w;
-                        }
-                    }
+                    axpy_rows(xr, wt, yr);
                 }
             }
             let act = if li == last {
@@ -267,6 +263,17 @@ impl Encoder {
 
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
         self.forward_batch(x, 1)
+    }
+}
+
+/// `y += Σ_i x_i · W[i, :]` for a row-major `in × out` matrix: a sequence of vectorised axpys,
+/// compiled for AVX2/AVX-512 too and picked at run time.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx2+fma", "x86_64+avx2+fma"))]
+fn axpy_rows(x: &[f32], w: &[f32], y: &mut [f32]) {
+    for (xi, wrow) in x.iter().zip(w.chunks_exact(y.len())) {
+        for (yo, wv) in y.iter_mut().zip(wrow) {
+            *yo += xi * wv;
+        }
     }
 }
 

@@ -168,29 +168,53 @@ impl RelationIndex {
     pub fn score_all(&self, h: &[f32], out: &mut [f32]) {
         use rayon::prelude::*;
         let dim = self.dim;
-        let score_chunk = |w: &[f32], c: &[f32], out: &mut [f32]| {
-            for ((w, c), o) in w
-                .chunks_exact(dim)
-                .zip(c.chunks_exact(dim))
-                .zip(out.iter_mut())
-            {
-                let a = dot(h, w);
-                let mut sq = 0.0f32;
-                for k in 0..dim {
-                    let v = h[k] - a * w[k] + c[k];
-                    sq += v * v;
-                }
-                *o = (-LAMBDA * sq.sqrt()).exp();
-            }
-        };
         if out.len() < PARALLEL_MIN_SKILLS {
-            score_chunk(&self.w_hat, &self.c, out);
+            score_chunk(h, dim, &self.w_hat, &self.c, out);
         } else {
             out.par_chunks_mut(PARALLEL_CHUNK)
                 .zip(self.w_hat.par_chunks(PARALLEL_CHUNK * dim))
                 .zip(self.c.par_chunks(PARALLEL_CHUNK * dim))
-                .for_each(|((out, w), c)| score_chunk(w, c, out));
+                .for_each(|((out, w), c)| score_chunk(h, dim, w, c, out));
         }
+    }
+}
+
+/// S = exp(−λ ‖h − (ŵ·h) ŵ + c‖) for consecutive skills; compiled for AVX2/AVX-512 too and picked
+/// at run time.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx2+fma", "x86_64+avx2+fma"))]
+fn score_chunk(h: &[f32], dim: usize, w_hat: &[f32], c: &[f32], out: &mut [f32]) {
+    for ((w, c), o) in w_hat
+        .chunks_exact(dim)
+        .zip(c.chunks_exact(dim))
+        .zip(out.iter_mut())
+    {
+        let mut acc = [0.0f32; 8];
+        for (hk, wk) in h.chunks_exact(8).zip(w.chunks_exact(8)) {
+            for k in 0..8 {
+                acc[k] += hk[k] * wk[k];
+            }
+        }
+        let a = acc.iter().sum::<f32>()
+            + h.chunks_exact(8)
+                .remainder()
+                .iter()
+                .zip(w.chunks_exact(8).remainder())
+                .map(|(x, y)| x * y)
+                .sum::<f32>();
+        let mut sq = [0.0f32; 8];
+        for ((hk, wk), ck) in h
+            .chunks_exact(8)
+            .zip(w.chunks_exact(8))
+            .zip(c.chunks_exact(8))
+        {
+            for k in 0..8 {
+                let v = hk[k] - a * wk[k] + ck[k];
+                sq[k] += v * v;
+            }
+        }
+        let tail = dim - dim % 8;
+        let rest: f32 = (tail..dim).map(|k| (h[k] - a * w[k] + c[k]).powi(2)).sum();
+        *o = (-LAMBDA * (sq.iter().sum::<f32>() + rest).sqrt()).exp();
     }
 }
 
