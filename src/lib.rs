@@ -5,5 +5,9 @@ pub use skillgraph_graph as graph;
 pub use skillgraph_marl as marl;
 pub use skillgraph_sim as sim;
 
+pub mod api;
 pub mod bench;
 pub mod cli;
+pub mod config;
+pub mod service;
+pub mod store;

@@ -41,8 +41,13 @@ pub enum GraphCommand {
         /// Output directory for the PNG files.
         #[arg(long, default_value = ".")]
         out: PathBuf,
-        #[command(flatten)]
-        query: Option<QueryArgs>,
+        /// Query to chart (with --family and --task): environment features, e.g. `1,6`.
+        #[arg(long = "env", allow_hyphen_values = true, requires_all = ["family", "task"])]
+        env: Option<String>,
+        #[arg(long)]
+        family: Option<String>,
+        #[arg(long, allow_hyphen_values = true)]
+        task: Option<String>,
     },
 }
 
@@ -280,7 +285,20 @@ pub fn run(command: GraphCommand) -> anyhow::Result<()> {
             println!("{}", model.version());
             Ok(())
         }
-        GraphCommand::Plot { paths, out, query } => {
+        GraphCommand::Plot { paths, out, env, family, task } => {
+            let query = match (env, family, task) {
+                (Some(env), Some(family), Some(task)) => Some(QueryArgs {
+                    env,
+                    family,
+                    task,
+                    alpha_high: None,
+                    alpha_low: None,
+                    max_blend: None,
+                    no_span_guard: false,
+                    top_k: None,
+                }),
+                _ => None,
+            };
             let library = load_library(&paths)?;
             let model = model_for(&paths, &library)?;
             std::fs::create_dir_all(&out)?;

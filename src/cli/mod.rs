@@ -2,8 +2,10 @@
 //! Input errors exit with code 2 and a one-line message naming the field; other failures exit 1.
 
 pub mod graph;
+pub mod serve;
 pub mod sim;
 pub mod skill;
+pub mod token;
 
 use clap::{Parser, Subcommand};
 
@@ -44,6 +46,13 @@ pub enum Command {
         #[command(subcommand)]
         command: skill::SkillCommand,
     },
+    /// The HTTP service (SQLite under ./data, the /v1 API, metrics).
+    Serve(serve::ServeArgs),
+    /// API tokens: create one with a role.
+    Token {
+        #[command(subcommand)]
+        command: token::TokenCommand,
+    },
     /// Benchmarks; each prints one line per figure: `name value unit`.
     Bench {
         #[command(subcommand)]
@@ -58,6 +67,8 @@ pub fn run(cli: Cli) -> i32 {
         Command::Query(command) => graph::run_query(command),
         Command::Sim { command } => sim::run(command),
         Command::Skill { command } => skill::run(command),
+        Command::Serve(args) => serve::run(args),
+        Command::Token { command } => token::run(command),
         Command::Bench { command } => crate::bench::run(command),
     };
     match result {

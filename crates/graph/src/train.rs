@@ -448,30 +448,19 @@ pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), Gr
             .map(|c| (c.iteration as f64, f(&c.losses)))
             .collect()
     };
-    let (total, ranking, score, entity) = (
-        pick(|l| l.total),
-        pick(|l| l.ranking),
-        pick(|l| l.score),
-        pick(|l| l.entity),
-    );
-    let series = [
-        Series {
-            name: "total",
-            points: &total,
-        },
-        Series {
-            name: "ranking",
-            points: &ranking,
-        },
-        Series {
-            name: "score",
-            points: &score,
-        },
-        Series {
-            name: "entity",
-            points: &entity,
-        },
+    let (total, ranking, score) = (pick(|l| l.total), pick(|l| l.ranking), pick(|l| l.score));
+    let (calibration, entity) = (pick(|l| l.calibration), pick(|l| l.entity));
+    let named = [
+        ("total", &total),
+        ("ranking", &ranking),
+        ("score", &score),
+        ("calibration", &calibration),
+        ("entity", &entity),
     ];
+    let series: Vec<Series> = named
+        .iter()
+        .map(|(name, points)| Series { name, points })
+        .collect();
     line_chart(
         path,
         "skill-graph training loss",

@@ -40,7 +40,10 @@ pub struct Series<'a> {
 }
 
 fn draw_err(path: &Path, err: impl std::fmt::Display) -> PlotError {
-    PlotError::Draw { path: path.display().to_string(), message: err.to_string() }
+    PlotError::Draw {
+        path: path.display().to_string(),
+        message: err.to_string(),
+    }
 }
 
 /// Draws curves on one set of axes into a PNG; `log_y` uses a log scale (values ≤ 0 are skipped).
@@ -54,7 +57,10 @@ pub fn line_chart(
 ) -> Result<(), PlotError> {
     ensure_font();
     let keep = |y: f64| y.is_finite() && (!log_y || y > 0.0);
-    let points = series.iter().flat_map(|s| s.points.iter()).filter(|p| p.0.is_finite() && keep(p.1));
+    let points = series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|p| p.0.is_finite() && keep(p.1));
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for &(x, y) in points {
         x0 = x0.min(x);
@@ -86,17 +92,24 @@ pub fn line_chart(
     macro_rules! draw_series {
         ($chart:expr) => {{
             let mut chart = $chart;
+            let log_label = |v: &f64| format!("{v:.0e}");
+            let plain_label = |v: &f64| format!("{v}");
             chart
                 .configure_mesh()
                 .x_desc(x_label)
                 .y_desc(y_label)
+                .y_label_formatter(if log_y { &log_label } else { &plain_label })
                 .label_style((FONT, 14))
                 .draw()
                 .map_err(|e| draw_err(path, e))?;
             for (i, s) in series.iter().enumerate() {
                 let color = colors[i % colors.len()];
-                let pts: Vec<(f64, f64)> =
-                    s.points.iter().copied().filter(|p| p.0.is_finite() && keep(p.1)).collect();
+                let pts: Vec<(f64, f64)> = s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|p| p.0.is_finite() && keep(p.1))
+                    .collect();
                 chart
                     .draw_series(LineSeries::new(pts, color.stroke_width(2)))
                     .map_err(|e| draw_err(path, e))?
@@ -117,13 +130,15 @@ pub fn line_chart(
             .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
             .map_err(|e| draw_err(path, e))?);
     } else {
-        draw_series!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(|e| draw_err(path, e))?);
+        draw_series!(builder
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|e| draw_err(path, e))?);
     }
     root.present().map_err(|e| draw_err(path, e))
 }
 
-/// Draws a vertical bar chart of labelled values in [0, 1] (scores) into a PNG; bars above
-/// `highlight` are drawn in a second colour.
+/// Draws a horizontal bar chart of labelled values in [0, 1] (scores, best first from the top)
+/// into a PNG; bars above `highlight` are drawn in a second colour.
 pub fn bar_chart(
     path: &Path,
     title: &str,
@@ -135,39 +150,46 @@ pub fn bar_chart(
     if labels.is_empty() || labels.len() != values.len() {
         return Err(PlotError::Empty("bar chart needs one value per label"));
     }
-    let root = BitMapBackend::new(path, (1100, 620)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
     let n = labels.len();
+    let root = BitMapBackend::new(path, (900, 120 + 32 * n as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(title, (FONT, 22))
         .margin(12)
-        .x_label_area_size(110)
-        .y_label_area_size(60)
-        .build_cartesian_2d((0..n).into_segmented(), 0.0..1.05f64)
+        .x_label_area_size(40)
+        .y_label_area_size(170)
+        .build_cartesian_2d(0.0..1.05f64, (0..n).into_segmented())
         .map_err(|e| draw_err(path, e))?;
+    // Row i of the chart (counted from the bottom) shows label n − 1 − i, so the best is on top.
+    let row_label = |v: &SegmentValue<usize>| match v {
+        SegmentValue::CenterOf(i) | SegmentValue::Exact(i) if *i < n => labels[n - 1 - *i].clone(),
+        _ => String::new(),
+    };
     chart
         .configure_mesh()
-        .disable_x_mesh()
-        .y_desc("score S")
-        .x_labels(n)
-        .x_label_formatter(&|v| match v {
-            SegmentValue::CenterOf(i) | SegmentValue::Exact(i) => labels.get(*i).cloned().unwrap_or_default(),
-            SegmentValue::Last => String::new(),
-        })
-        .x_label_style(
-            (FONT, 13).into_font().transform(FontTransform::Rotate90).color(&BLACK),
-        )
-        .label_style((FONT, 13))
+        .disable_y_mesh()
+        .x_desc("score S")
+        .y_labels(n)
+        .y_label_formatter(&row_label)
+        .label_style((FONT, 14))
         .draw()
         .map_err(|e| draw_err(path, e))?;
     chart
         .draw_series(values.iter().enumerate().map(|(i, &v)| {
-            let color = if v > highlight { RED.mix(0.8) } else { BLUE.mix(0.6) };
+            let row = n - 1 - i;
+            let color = if v > highlight {
+                RED.mix(0.8)
+            } else {
+                BLUE.mix(0.6)
+            };
             let mut bar = Rectangle::new(
-                [(SegmentValue::Exact(i), 0.0), (SegmentValue::Exact(i + 1), v.clamp(0.0, 1.05))],
+                [
+                    (0.0, SegmentValue::Exact(row)),
+                    (v.clamp(0.0, 1.05), SegmentValue::Exact(row + 1)),
+                ],
                 color.filled(),
             );
-            bar.set_margin(0, 0, 4, 4);
+            bar.set_margin(3, 3, 0, 0);
             bar
         }))
         .map_err(|e| draw_err(path, e))?;
@@ -184,7 +206,18 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("curve.png");
         let pts: Vec<(f64, f64)> = (1..50).map(|i| (i as f64, 1.0 / i as f64)).collect();
-        line_chart(&path, "loss", "step", "loss", &[Series { name: "total", points: &pts }], true).unwrap();
+        line_chart(
+            &path,
+            "loss",
+            "step",
+            "loss",
+            &[Series {
+                name: "total",
+                points: &pts,
+            }],
+            true,
+        )
+        .unwrap();
         let bytes = std::fs::read(&path).unwrap();
         assert_eq!(&bytes[1..4], b"PNG");
     }

@@ -1,0 +1,89 @@
+//! Probes and exports outside `/v1`: `/healthz` (the process answers), `/readyz` (a model is
+//! active and the database answers), `/metrics` (Prometheus) and `/openapi.yaml`.
+
+use axum::extract::State;
+use axum::http::header;
+use axum::response::IntoResponse;
+use axum::Json;
+use serde::{Deserialize, Serialize};
+use utoipa::ToSchema;
+
+use super::problem::{ApiError, Problem};
+use super::AppState;
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct Health {
+    /// Always `ok`.
+    pub status: String,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct Readiness {
+    pub ready: bool,
+    /// The version that answers queries.
+    pub model_version: String,
+}
+
+/// The process is up and answering.
+#[utoipa::path(get, path = "/healthz", tag = "operations", responses((status = 200, description = "Alive", body = Health)))]
+pub async fn healthz() -> Json<Health> {
+    Json(Health {
+        status: "ok".into(),
+    })
+}
+
+/// Ready to answer queries: a graph model is active and the database answers.
+#[utoipa::path(
+    get, path = "/readyz", tag = "operations",
+    responses(
+        (status = 200, description = "Ready", body = Readiness),
+        (status = 503, description = "Not ready yet (first training) or the database is unavailable", body = Problem,
+            content_type = "application/problem+json", headers(("retry-after" = u32, description = "Seconds to wait"))),
+    )
+)]
+pub async fn readyz(State(state): State<AppState>) -> Result<Json<Readiness>, ApiError> {
+    state
+        .service
+        .store()
+        .ping()
+        .await
+        .map_err(|e| ApiError::NotReady(format!("the database does not answer: {e}")))?;
+    let version = state.service.active_version().map_err(ApiError::from)?;
+    Ok(Json(Readiness {
+        ready: true,
+        model_version: version,
+    }))
+}
+
+/// Prometheus metrics: requests and latencies per route, decisions by kind, training runs,
+/// active model version.
+#[utoipa::path(
+    get, path = "/metrics", tag = "operations",
+    responses((status = 200, description = "Prometheus text exposition", content_type = "text/plain", body = String))
+)]
+pub async fn metrics(State(state): State<AppState>) -> impl IntoResponse {
+    let text = state
+        .metrics
+        .as_ref()
+        .map(|h| h.render())
+        .unwrap_or_default();
+    (
+        [(
+            header::CONTENT_TYPE,
+            "text/plain; version=0.0.4; charset=utf-8",
+        )],
+        text,
+    )
+}
+
+/// This API's OpenAPI 3.1 document.
+#[utoipa::path(
+    get, path = "/openapi.yaml", tag = "operations",
+    responses((status = 200, description = "The OpenAPI document", content_type = "application/yaml", body = String))
+)]
+pub async fn openapi(State(state): State<AppState>) -> impl IntoResponse {
+    (
+        [(header::CONTENT_TYPE, "application/yaml")],
+        state.openapi_yaml.to_string(),
+    )
+}

@@ -1,0 +1,216 @@
+//! `/v1/schema` (get, add a task family) and the class listings `/v1/environments`, `/v1/tasks`.
+
+use std::collections::BTreeMap;
+
+use axum::extract::State;
+use axum::http::StatusCode;
+use axum::Json;
+use serde::{Deserialize, Serialize};
+use skillgraph_graph::library::{ClassValue, EnvClass, TaskClass};
+use skillgraph_graph::schema::{Family, Feature};
+use skillgraph_graph::Schema;
+use utoipa::ToSchema;
+
+use super::extract::{Authorized, JsonBody, Operate, Read};
+use super::problem::{ApiError, Problem};
+use super::AppState;
+
+/// One named feature of the environment or of a task family.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FeatureView {
+    pub name: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<String>,
+    /// Half-width given to a bare class value, and slack of the blend span guard.
+    pub tolerance: f64,
+    /// Weight of this feature in the soft-sample margin.
+    pub margin_weight: f64,
+    /// Category label → numeric code, for categorical features.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub categories: Option<BTreeMap<String, f64>>,
+}
+
+/// A task family and its ordered features (the positional vector order).
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"name": "formation", "features": [
+    {"name": "v_max", "unit": "m/s", "tolerance": 0.05, "margin_weight": 0.0},
+    {"name": "spacing", "unit": "m", "tolerance": 0.05, "margin_weight": 5.0}
+]}))]
+pub struct FamilyView {
+    pub name: String,
+    pub features: Vec<FeatureView>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct SchemaView {
+    pub environment: Vec<FeatureView>,
+    pub families: Vec<FamilyView>,
+    /// Margin weight of a family mismatch between two task samples.
+    pub family_margin_weight: f64,
+}
+
+impl From<Feature> for FeatureView {
+    fn from(f: Feature) -> Self {
+        let Feature {
+            name,
+            unit,
+            tolerance,
+            margin_weight,
+            categories,
+        } = f;
+        FeatureView {
+            name,
+            unit,
+            tolerance,
+            margin_weight,
+            categories,
+        }
+    }
+}
+
+impl From<FeatureView> for Feature {
+    fn from(f: FeatureView) -> Self {
+        let FeatureView {
+            name,
+            unit,
+            tolerance,
+            margin_weight,
+            categories,
+        } = f;
+        Feature {
+            name,
+            unit,
+            tolerance,
+            margin_weight,
+            categories,
+        }
+    }
+}
+
+impl From<Family> for FamilyView {
+    fn from(f: Family) -> Self {
+        FamilyView {
+            name: f.name,
+            features: f.features.into_iter().map(Into::into).collect(),
+        }
+    }
+}
+
+impl From<Schema> for SchemaView {
+    fn from(s: Schema) -> Self {
+        let Schema {
+            environment,
+            families,
+            family_margin_weight,
+        } = s;
+        SchemaView {
+            environment: environment.into_iter().map(Into::into).collect(),
+            families: families.into_iter().map(Into::into).collect(),
+            family_margin_weight,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct EnvClassView {
+    pub name: String,
+    #[schema(schema_with = super::docs::class_features)]
+    pub features: BTreeMap<String, ClassValue>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct TaskClassView {
+    pub name: String,
+    pub family: String,
+    #[schema(schema_with = super::docs::class_features)]
+    pub features: BTreeMap<String, ClassValue>,
+}
+
+/// The feature schema: environment features and task families.
+#[utoipa::path(
+    get, path = "/v1/schema", tag = "schema",
+    responses((status = 200, description = "The feature schema", body = SchemaView)),
+    security((), ("bearer" = []))
+)]
+pub async fn get_schema(
+    _: Authorized<Read>,
+    State(state): State<AppState>,
+) -> Result<Json<SchemaView>, ApiError> {
+    Ok(Json(state.service.schema().await?.into()))
+}
+
+/// Adds a task family (the graph learns it at the next retrain).
+#[utoipa::path(
+    post, path = "/v1/schema/families", tag = "schema",
+    request_body = FamilyView,
+    responses(
+        (status = 201, description = "The schema with the new family", body = SchemaView),
+        (status = 409, description = "A family with this name exists", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid family (the field is named)", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn add_family(
+    _: Authorized<Operate>,
+    State(state): State<AppState>,
+    JsonBody(family): JsonBody<FamilyView>,
+) -> Result<(StatusCode, Json<SchemaView>), ApiError> {
+    let family = Family {
+        name: family.name,
+        features: family.features.into_iter().map(Into::into).collect(),
+    };
+    Ok((
+        StatusCode::CREATED,
+        Json(state.service.add_family(family).await?.into()),
+    ))
+}
+
+/// Every environment class, in the order they were added.
+#[utoipa::path(
+    get, path = "/v1/environments", tag = "schema",
+    responses((status = 200, description = "Environment classes", body = Vec<EnvClassView>)),
+    security((), ("bearer" = []))
+)]
+pub async fn environments(
+    _: Authorized<Read>,
+    State(state): State<AppState>,
+) -> Result<Json<Vec<EnvClassView>>, ApiError> {
+    let classes = state.service.env_classes().await?;
+    Ok(Json(
+        classes
+            .into_iter()
+            .map(|EnvClass { name, features }| EnvClassView { name, features })
+            .collect(),
+    ))
+}
+
+/// Every task class, in the order they were added.
+#[utoipa::path(
+    get, path = "/v1/tasks", tag = "schema",
+    responses((status = 200, description = "Task classes", body = Vec<TaskClassView>)),
+    security((), ("bearer" = []))
+)]
+pub async fn tasks(
+    _: Authorized<Read>,
+    State(state): State<AppState>,
+) -> Result<Json<Vec<TaskClassView>>, ApiError> {
+    let classes = state.service.task_classes().await?;
+    Ok(Json(
+        classes
+            .into_iter()
+            .map(
+                |TaskClass {
+                     name,
+                     family,
+                     features,
+                 }| TaskClassView {
+                    name,
+                    family,
+                    features,
+                },
+            )
+            .collect(),
+    ))
+}

@@ -1,0 +1,129 @@
+//! `skillgraph serve`: the HTTP service. With no flags it keeps its data under `./data/`,
+//! imports `./skills/` on first start and listens on 127.0.0.1:8080.
+
+use std::io::Write;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use clap::Args;
+use tracing_subscriber::EnvFilter;
+
+use super::InputError;
+use crate::api::Server;
+use crate::config::{Config, LogConfig, ENV_CONFIG_FILE};
+
+/// Where the configuration comes from: a file, `SKILLGRAPH_*` variables and these flags, in
+/// increasing precedence.
+#[derive(Debug, Args)]
+pub struct ConfigArgs {
+    /// TOML configuration file.
+    #[arg(long, env = ENV_CONFIG_FILE)]
+    pub config: Option<PathBuf>,
+    /// Directory of the database and the generated operator token.
+    #[arg(long)]
+    pub data_dir: Option<PathBuf>,
+    /// Any setting as KEY=VALUE with a TOML value, e.g. `--set graph.retrain=off`; repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_setting)]
+    pub set: Vec<(String, String)>,
+}
+
+fn parse_setting(s: &str) -> Result<(String, String), String> {
+    let (key, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("`{s}` is not KEY=VALUE"))?;
+    Ok((key.trim().to_string(), value.to_string()))
+}
+
+fn quoted(s: impl ToString) -> String {
+    toml::Value::String(s.to_string()).to_string()
+}
+
+impl ConfigArgs {
+    /// Loads the configuration with `extra` flag settings applied before `--set`.
+    pub fn load(&self, extra: Vec<(String, String)>) -> Result<Config, InputError> {
+        let mut flags = extra;
+        if let Some(dir) = &self.data_dir {
+            flags.push(("data_dir".into(), quoted(dir.display())));
+        }
+        flags.extend(self.set.iter().cloned());
+        Config::load(self.config.as_deref(), std::env::vars(), &flags)
+            .map_err(|e| InputError::new(e.to_string()))
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Address to listen on (port 0 picks a free one; the address is printed on stdout).
+    #[arg(long)]
+    pub listen: Option<SocketAddr>,
+    /// Skill library imported on first start.
+    #[arg(long)]
+    pub library: Option<PathBuf>,
+    /// Log one JSON object per line.
+    #[arg(long)]
+    pub log_json: bool,
+}
+
+fn init_tracing(log: &LogConfig) {
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(&log.filter));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    // A subscriber installed earlier in this process stays; that is not an error.
+    let _ = if log.json {
+        builder.json().try_init()
+    } else {
+        builder.try_init()
+    };
+}
+
+/// Resolves on SIGTERM or Ctrl-C.
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        if tokio::signal::ctrl_c().await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    };
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    tokio::select! {
+        _ = ctrl_c => {},
+        _ = term => {},
+    }
+    tracing::info!("shutting down");
+}
+
+pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    let mut extra = Vec::new();
+    if let Some(addr) = args.listen {
+        extra.push(("listen".into(), quoted(addr)));
+    }
+    if let Some(dir) = &args.library {
+        extra.push(("library_dir".into(), quoted(dir.display())));
+    }
+    if args.log_json {
+        extra.push(("log.json".into(), "true".into()));
+    }
+    let config = args.config.load(extra)?;
+    init_tracing(&config.log);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        let server = Server::build(config).await?;
+        let addr = server.local_addr();
+        tracing::info!(%addr, "listening");
+        println!("listening on http://{addr}");
+        std::io::stdout().flush()?;
+        server.run(shutdown_signal()).await?;
+        Ok(())
+    })
+}

@@ -1,0 +1,161 @@
+//! API tokens and what each role may do. Tokens are random, shown once, and stored as their
+//! SHA-256; the first start writes an operator token to `<data_dir>/operator.token` (mode 0600).
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::os::unix::fs::{OpenOptionsExt, PermissionsExt};
+use std::sync::RwLock;
+
+use rand::RngCore;
+use sha2::{Digest, Sha256};
+
+use super::{Service, ServiceError};
+use crate::store::tokens::{self as token_rows, Role};
+use crate::store::{commit, Store};
+
+/// Every token starts with this, so a leaked one is easy to recognise.
+pub const TOKEN_PREFIX: &str = "sg_";
+/// Random bytes per token (256 bits).
+const TOKEN_BYTES: usize = 32;
+/// Name recorded for the generated and the configured operator tokens.
+const BOOTSTRAP_NAME: &str = "bootstrap operator";
+
+/// The kinds of route a caller may be allowed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Permission {
+    /// Read the schema, classes, skills, graph status, runs and versions; download weights.
+    Read,
+    /// `POST /v1/query` and `/v1/query/batch`.
+    Query,
+    /// Change the library or the graph: upload/retire skills, add families, train, activate.
+    Operate,
+}
+
+/// Whether a caller with `role` (`None`: no token) may do `permission`.
+pub fn allows(role: Option<Role>, permission: Permission, anonymous_reads: bool) -> bool {
+    match (role, permission) {
+        (Some(Role::Operator), _) => true,
+        (Some(Role::Query | Role::Worker), Permission::Read | Permission::Query) => true,
+        (None, Permission::Read | Permission::Query) => anonymous_reads,
+        _ => false,
+    }
+}
+
+/// A new random token: `sg_` followed by 64 hex digits.
+pub fn generate_token() -> String {
+    let mut bytes = [0u8; TOKEN_BYTES];
+    rand::rng().fill_bytes(&mut bytes);
+    format!("{TOKEN_PREFIX}{}", hex::encode(bytes))
+}
+
+pub fn hash_token(token: &str) -> String {
+    hex::encode(Sha256::digest(token.as_bytes()))
+}
+
+/// Creates a token with `role` and returns it (the only time it is visible).
+pub async fn create_token(store: &Store, role: Role, name: &str) -> Result<String, ServiceError> {
+    let token = generate_token();
+    let mut tx = store.begin().await?;
+    token_rows::insert(&mut tx, name, role, &hash_token(&token)).await?;
+    commit(tx).await?;
+    Ok(token)
+}
+
+/// Roles of tokens seen before, by hash (tokens are never revoked, so entries stay valid).
+#[derive(Default)]
+pub struct TokenCache {
+    known: RwLock<HashMap<String, Role>>,
+}
+
+fn write_secret(path: &std::path::Path, secret: &str) -> std::io::Result<()> {
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(path)?;
+    file.set_permissions(std::fs::Permissions::from_mode(0o600))?;
+    file.write_all(format!("{secret}\n").as_bytes())?;
+    file.sync_all()
+}
+
+impl Service {
+    /// The role of a bearer token, or `None` for an unknown one.
+    pub async fn authenticate(&self, token: &str) -> Result<Option<Role>, ServiceError> {
+        let hash = hash_token(token);
+        if let Some(role) = self
+            .tokens
+            .known
+            .read()
+            .expect("token cache lock")
+            .get(&hash)
+        {
+            return Ok(Some(*role));
+        }
+        let role = token_rows::role_of(&mut *self.store.read().await?, &hash).await?;
+        if let Some(role) = role {
+            self.tokens
+                .known
+                .write()
+                .expect("token cache lock")
+                .insert(hash, role);
+        }
+        Ok(role)
+    }
+
+    /// Stores the configured operator token, and generates one into the data directory when the
+    /// database has no operator token yet. The file is written before the hash is stored, so an
+    /// interrupted start regenerates both.
+    pub(super) async fn bootstrap_operator_token(&self) -> Result<(), ServiceError> {
+        if let Some(token) = &self.config.auth.operator_token {
+            if self.authenticate(token).await? != Some(Role::Operator) {
+                let mut tx = self.store.begin().await?;
+                token_rows::insert(&mut tx, BOOTSTRAP_NAME, Role::Operator, &hash_token(token))
+                    .await?;
+                commit(tx).await?;
+            }
+        }
+        if token_rows::any_with_role(&mut *self.store.read().await?, Role::Operator).await? {
+            return Ok(());
+        }
+        let path = self.config.operator_token_path();
+        let token = generate_token();
+        write_secret(&path, &token).map_err(|e| {
+            ServiceError::Internal(format!(
+                "cannot write the operator token to {}: {e}",
+                path.display()
+            ))
+        })?;
+        let mut tx = self.store.begin().await?;
+        token_rows::insert(&mut tx, BOOTSTRAP_NAME, Role::Operator, &hash_token(&token)).await?;
+        commit(tx).await?;
+        tracing::info!(path = %path.display(), "generated an operator token");
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roles_grant_their_route_kinds() {
+        use Permission::*;
+        assert!(allows(Some(Role::Operator), Operate, false));
+        assert!(allows(Some(Role::Query), Query, false));
+        assert!(!allows(Some(Role::Query), Operate, true));
+        assert!(!allows(Some(Role::Worker), Operate, true));
+        assert!(allows(None, Read, true) && allows(None, Query, true));
+        assert!(!allows(None, Read, false));
+        assert!(!allows(None, Operate, true));
+    }
+
+    #[test]
+    fn tokens_are_random_prefixed_and_hashed() {
+        let (a, b) = (generate_token(), generate_token());
+        assert_ne!(a, b);
+        assert!(a.starts_with(TOKEN_PREFIX) && a.len() == TOKEN_PREFIX.len() + 2 * TOKEN_BYTES);
+        assert_eq!(hash_token(&a).len(), 64);
+        assert_ne!(hash_token(&a), a);
+    }
+}

@@ -1,0 +1,238 @@
+//! The model registry: immutable graph model versions in the store and the active one in memory
+//! behind an `ArcSwap`, so queries never wait for training or activation. Queries live here too.
+
+use std::sync::Arc;
+
+use arc_swap::ArcSwapOption;
+use serde_json::json;
+use skillgraph_graph::{DecisionKind, GraphModel, Query, QueryResult};
+use tokio::sync::Mutex;
+
+use super::{Service, ServiceError};
+use crate::store::models::{ModelRecord, NewModel};
+use crate::store::{models as model_rows, Conn};
+
+/// The active model, swapped atomically. `activation` orders concurrent activations so the
+/// database row and the in-memory model always name the same version.
+#[derive(Default)]
+pub struct ModelRegistry {
+    active: ArcSwapOption<GraphModel>,
+    activation: Mutex<()>,
+}
+
+impl ModelRegistry {
+    pub fn active(&self) -> Option<Arc<GraphModel>> {
+        self.active.load_full()
+    }
+
+    fn swap(&self, model: Arc<GraphModel>) {
+        let version = model.version().to_string();
+        if let Some(old) = self.active.swap(Some(model)) {
+            metrics::gauge!("skillgraph_active_model_info", "version" => old.version().to_string())
+                .set(0.0);
+        }
+        metrics::gauge!("skillgraph_active_model_info", "version" => version).set(1.0);
+    }
+}
+
+/// What the API shows of a model's metadata (not its tensors or library snapshot).
+fn summary(model: &GraphModel) -> serde_json::Value {
+    let meta = model.meta();
+    json!({
+        "config": meta.config,
+        "stats": meta.stats,
+        "quality": meta.quality,
+        "skills": meta.skills.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(),
+    })
+}
+
+fn kind_label(kind: DecisionKind) -> &'static str {
+    match kind {
+        DecisionKind::Select => "select",
+        DecisionKind::Blend => "blend",
+        DecisionKind::Refine => "refine",
+    }
+}
+
+/// The graph's state as `GET /v1/graph` reports it.
+#[derive(Clone, Debug)]
+pub struct GraphStatus {
+    pub active: Option<ModelRecord>,
+    pub library_fingerprint: String,
+    pub active_skills: usize,
+    pub training: Option<super::training::LiveRun>,
+}
+
+impl GraphStatus {
+    /// The active model was trained on another library than the current one.
+    pub fn stale(&self) -> bool {
+        self.active
+            .as_ref()
+            .is_some_and(|m| m.library_fingerprint != self.library_fingerprint)
+    }
+}
+
+impl Service {
+    /// Inserts a model version inside `conn`'s transaction.
+    pub(super) async fn insert_model(
+        conn: &mut Conn,
+        model: &GraphModel,
+        bytes: &[u8],
+        run_id: Option<i64>,
+    ) -> Result<(), ServiceError> {
+        let summary = summary(model);
+        let new = NewModel {
+            version: model.version(),
+            library_fingerprint: &model.meta().library_fingerprint,
+            skills: model.n_skills(),
+            summary: &summary,
+            run_id,
+            bytes,
+        };
+        model_rows::insert(&mut *conn, &new).await?;
+        Ok(())
+    }
+
+    /// Commits `tx` (which must have activated `model` already) and swaps the model in.
+    pub(super) async fn commit_activation(
+        &self,
+        tx: sqlx::Transaction<'static, sqlx::Sqlite>,
+        model: GraphModel,
+    ) -> Result<(), ServiceError> {
+        let _order = self.models.activation.lock().await;
+        crate::store::commit(tx).await?;
+        tracing::info!(version = %model.version(), "graph model activated");
+        self.models.swap(Arc::new(model));
+        Ok(())
+    }
+
+    /// Loads the version the database names active into memory.
+    pub(super) async fn load_active_model(&self) -> Result<(), ServiceError> {
+        let mut conn = self.store.read().await?;
+        let Some(version) = model_rows::active_version(&mut conn).await? else {
+            return Ok(());
+        };
+        let bytes = model_rows::bytes(&mut conn, &version)
+            .await?
+            .ok_or_else(|| ServiceError::Internal(format!("active model {version} is missing")))?;
+        let model = GraphModel::from_bytes(&bytes).map_err(ServiceError::Graph)?;
+        tracing::info!(%version, "loaded the active graph model");
+        self.models.swap(Arc::new(model));
+        Ok(())
+    }
+
+    /// On a database without models, imports `graph.import_model` (checked against the library).
+    pub(super) async fn import_model_if_none(&self) -> Result<(), ServiceError> {
+        let Some(path) = self.config.graph.import_model.clone() else {
+            return Ok(());
+        };
+        let mut tx = self.store.begin().await?;
+        if model_rows::count(&mut tx).await? > 0 {
+            return Ok(());
+        }
+        let library = crate::store::library::snapshot(&mut tx)
+            .await?
+            .ok_or_else(|| ServiceError::Internal("no library".into()))?;
+        let model = GraphModel::load(&path, &library).map_err(|e| {
+            ServiceError::Internal(format!("cannot import graph model {}: {e}", path.display()))
+        })?;
+        let bytes = model.to_bytes().map_err(ServiceError::Graph)?;
+        Self::insert_model(&mut tx, &model, &bytes, None).await?;
+        model_rows::activate(&mut tx, model.version()).await?;
+        tracing::info!(path = %path.display(), version = %model.version(), "imported graph model");
+        self.commit_activation(tx, model).await
+    }
+
+    /// Makes a stored version the active one.
+    pub async fn activate(&self, version: &str) -> Result<ModelRecord, ServiceError> {
+        let mut tx = self.store.begin().await?;
+        let bytes = model_rows::bytes(&mut tx, version)
+            .await?
+            .ok_or_else(|| ServiceError::not_found("model version", version))?;
+        let model = GraphModel::from_bytes(&bytes).map_err(ServiceError::Graph)?;
+        model_rows::activate(&mut tx, version).await?;
+        self.commit_activation(tx, model).await?;
+        self.model_version(version).await
+    }
+
+    pub async fn model_version(&self, version: &str) -> Result<ModelRecord, ServiceError> {
+        model_rows::get(&mut *self.store.read().await?, version)
+            .await?
+            .ok_or_else(|| ServiceError::not_found("model version", version))
+    }
+
+    pub async fn model_versions(
+        &self,
+        limit: usize,
+        offset: usize,
+    ) -> Result<(Vec<ModelRecord>, usize), ServiceError> {
+        Ok(model_rows::list(&mut *self.store.read().await?, limit, offset).await?)
+    }
+
+    /// Whether the active model was trained on another library than the current one.
+    pub(super) async fn is_stale(&self) -> Result<bool, ServiceError> {
+        let fingerprint = self.library().await?.fingerprint();
+        Ok(self
+            .models
+            .active()
+            .is_some_and(|m| m.meta().library_fingerprint != fingerprint))
+    }
+
+    pub async fn graph_status(&self) -> Result<GraphStatus, ServiceError> {
+        let library = self.library().await?;
+        let active = match self.models.active() {
+            Some(m) => Some(self.model_version(m.version()).await?),
+            None => None,
+        };
+        Ok(GraphStatus {
+            active,
+            library_fingerprint: library.fingerprint(),
+            active_skills: library.skills.len(),
+            training: self.training.live(),
+        })
+    }
+
+    fn ready_model(&self) -> Result<Arc<GraphModel>, ServiceError> {
+        self.models.active().ok_or_else(|| {
+            ServiceError::NotReady(match self.training.live() {
+                Some(run) => format!(
+                    "the first graph model is being trained (run {}, iteration {} of {})",
+                    run.id, run.iteration, run.iterations
+                ),
+                None => "no graph model is active: training failed; see GET /v1/graph/runs".into(),
+            })
+        })
+    }
+
+    /// The version that answers queries.
+    pub fn active_version(&self) -> Result<String, ServiceError> {
+        Ok(self.ready_model()?.version().to_string())
+    }
+
+    /// Answers one query with the active model.
+    pub fn query(&self, query: &Query) -> Result<QueryResult, ServiceError> {
+        let model = self.ready_model()?;
+        let result = model.query(query, &self.config.graph.decision)?;
+        metrics::counter!("skillgraph_query_decisions_total", "kind" => kind_label(result.decision.kind)).increment(1);
+        Ok(result)
+    }
+
+    /// Answers a batch with one model; the first invalid query fails the batch, naming
+    /// `queries[i].<field>`.
+    pub async fn query_batch(&self, queries: Vec<Query>) -> Result<Vec<QueryResult>, ServiceError> {
+        let model = self.ready_model()?;
+        let defaults = self.config.graph.decision.clone();
+        let answers = tokio::task::spawn_blocking(move || model.query_batch(&queries, &defaults))
+            .await
+            .map_err(|e| ServiceError::Internal(format!("batch query task failed: {e}")))?;
+        let results = answers
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| r.map_err(|e| e.within(&format!("queries[{i}]"))))
+            .collect::<Result<Vec<_>, _>>()?;
+        for r in &results {
+            metrics::counter!("skillgraph_query_decisions_total", "kind" => kind_label(r.decision.kind)).increment(1);
+        }
+        Ok(results)
+    }
+}

@@ -1,0 +1,147 @@
+//! The library part of the database: the feature schema, environment and task classes, and the
+//! snapshot of the active library that a graph model is trained on.
+
+use skillgraph_graph::library::{EnvClass, SkillEntry, TaskClass};
+use skillgraph_graph::{Library, Schema};
+
+use super::{Conn, StoreError};
+
+fn json<T: serde::de::DeserializeOwned>(table: &'static str, text: &str) -> Result<T, StoreError> {
+    serde_json::from_str(text).map_err(|e| StoreError::corrupt(table, e))
+}
+
+fn to_json<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_string(value).expect("library values serialise")
+}
+
+/// The stored feature schema; `None` before the first library import.
+pub async fn schema(conn: &mut Conn) -> Result<Option<Schema>, StoreError> {
+    let row: Option<(String,)> = sqlx::query_as("SELECT body FROM feature_schema WHERE id = 1")
+        .fetch_optional(conn)
+        .await?;
+    row.map(|(body,)| json("feature_schema", &body)).transpose()
+}
+
+/// Replaces the feature schema.
+pub async fn set_schema(conn: &mut Conn, schema: &Schema) -> Result<(), StoreError> {
+    sqlx::query(
+        "INSERT INTO feature_schema (id, body) VALUES (1, ?1)
+         ON CONFLICT (id) DO UPDATE SET body = excluded.body,
+             updated_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')",
+    )
+    .bind(to_json(schema))
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+/// Every environment class, in insertion order.
+pub async fn env_classes(conn: &mut Conn) -> Result<Vec<EnvClass>, StoreError> {
+    let rows: Vec<(String, String)> =
+        sqlx::query_as("SELECT name, features FROM env_classes ORDER BY id")
+            .fetch_all(conn)
+            .await?;
+    rows.into_iter()
+        .map(|(name, features)| {
+            Ok(EnvClass {
+                name,
+                features: json("env_classes", &features)?,
+            })
+        })
+        .collect()
+}
+
+/// Every task class, in insertion order.
+pub async fn task_classes(conn: &mut Conn) -> Result<Vec<TaskClass>, StoreError> {
+    let rows: Vec<(String, String, String)> =
+        sqlx::query_as("SELECT name, family, features FROM task_classes ORDER BY id")
+            .fetch_all(conn)
+            .await?;
+    rows.into_iter()
+        .map(|(name, family, features)| {
+            Ok(TaskClass {
+                name,
+                family,
+                features: json("task_classes", &features)?,
+            })
+        })
+        .collect()
+}
+
+pub async fn insert_env_class(conn: &mut Conn, class: &EnvClass) -> Result<(), StoreError> {
+    sqlx::query("INSERT INTO env_classes (name, features) VALUES (?1, ?2)")
+        .bind(&class.name)
+        .bind(to_json(&class.features))
+        .execute(conn)
+        .await?;
+    Ok(())
+}
+
+pub async fn insert_task_class(conn: &mut Conn, class: &TaskClass) -> Result<(), StoreError> {
+    sqlx::query("INSERT INTO task_classes (name, family, features) VALUES (?1, ?2, ?3)")
+        .bind(&class.name)
+        .bind(&class.family)
+        .bind(to_json(&class.features))
+        .execute(conn)
+        .await?;
+    Ok(())
+}
+
+/// The active library: the schema, the active skills in insertion order and the classes they use
+/// (in insertion order). Skills with stored weights name `<skill>.safetensors` as their file, the
+/// name an export writes. `None` before the first import.
+pub async fn snapshot(conn: &mut Conn) -> Result<Option<Library>, StoreError> {
+    let Some(schema) = schema(&mut *conn).await? else {
+        return Ok(None);
+    };
+    let rows: Vec<(
+        String,
+        String,
+        String,
+        i64,
+        i64,
+        Option<String>,
+        Option<String>,
+        Option<String>,
+    )> = sqlx::query_as(
+        "SELECT name, environment, task, obs_dim, act_dim, weights_sha256, metrics, provenance
+         FROM skills WHERE status = 'active' ORDER BY id",
+    )
+    .fetch_all(&mut *conn)
+    .await?;
+    let skills = rows
+        .into_iter()
+        .map(
+            |(name, environment, task, obs_dim, act_dim, sha, metrics, provenance)| {
+                Ok(SkillEntry {
+                    weights: sha.map(|_| format!("{name}.safetensors")),
+                    name,
+                    environment,
+                    task,
+                    obs_dim: obs_dim as usize,
+                    act_dim: act_dim as usize,
+                    metrics: metrics.map(|m| json("skills", &m)).transpose()?,
+                    curve: None,
+                    provenance,
+                })
+            },
+        )
+        .collect::<Result<Vec<_>, StoreError>>()?;
+    let used_env = |c: &EnvClass| skills.iter().any(|s| s.environment == c.name);
+    let used_task = |c: &TaskClass| skills.iter().any(|s| s.task == c.name);
+    let environments = env_classes(&mut *conn)
+        .await?
+        .into_iter()
+        .filter(used_env)
+        .collect();
+    let tasks = task_classes(&mut *conn)
+        .await?
+        .into_iter()
+        .filter(used_task)
+        .collect();
+    let mut library = Library::new(schema);
+    library.environments = environments;
+    library.tasks = tasks;
+    library.skills = skills;
+    Ok(Some(library))
+}

@@ -1,0 +1,467 @@
+//! Test harness: `spawn_app()` starts the real server in-process on a free port with a fresh data
+//! directory; `spawn_child()` runs the binary as a child process. Trained graph models are cached
+//! under the target directory, keyed by the library, the protocol and the training code.
+//! Logs are silent unless `TEST_LOG` is set.
+
+use std::io::{BufRead, BufReader};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use reqwest::multipart::{Form, Part};
+use reqwest::{Response, StatusCode};
+use safetensors::tensor::TensorView;
+use safetensors::Dtype;
+use serde_json::{json, Value};
+use sha2::{Digest, Sha256};
+use skillgraph::api::Server;
+use skillgraph::config::{Config, RetrainPolicy};
+use skillgraph::graph::{encoder::EncoderConfig, GraphModel, Library, TrainConfig};
+use skillgraph::service::auth::create_token;
+use skillgraph::service::Service;
+use skillgraph::store::tokens::Role;
+use tokio::sync::oneshot;
+
+/// How long a test waits for a server or a run before failing.
+pub const WAIT: Duration = Duration::from_secs(300);
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn skills_dir() -> PathBuf {
+    root().join("skills")
+}
+
+/// The skills of the reduced library most tests run on: four flocking and two adversarial
+/// skills of the fixed environment.
+pub const SMALL_LIBRARY: [&str; 6] = [
+    "floc_1_fixed",
+    "floc_2_fixed",
+    "floc_3_fixed",
+    "floc_4_fixed",
+    "adve_1_fixed",
+    "adve_2_fixed",
+];
+
+/// A library directory with the [`SMALL_LIBRARY`] subset of the shipped library.
+pub fn small_library_dir() -> PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let mut lib = Library::load(&skills_dir()).unwrap();
+        lib.skills
+            .retain(|s| SMALL_LIBRARY.contains(&s.name.as_str()));
+        lib.environments
+            .retain(|e| lib.skills.iter().any(|s| s.environment == e.name));
+        lib.tasks
+            .retain(|t| lib.skills.iter().any(|s| s.task == t.name));
+        let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("skillgraph-small-library");
+        lib.save(&dir).unwrap();
+        dir
+    })
+    .clone()
+}
+
+/// A protocol that only proves a retrain happened (well under a second).
+pub fn tiny_protocol() -> TrainConfig {
+    TrainConfig {
+        sample_count: 10,
+        encoder: EncoderConfig {
+            hidden: vec![32],
+            dim: 16,
+            ..EncoderConfig::default()
+        },
+        iterations: 3,
+        batch: 32,
+        early_stop: None,
+        ..TrainConfig::default()
+    }
+}
+
+fn init_logs() {
+    static INIT: OnceLock<()> = OnceLock::new();
+    INIT.get_or_init(|| {
+        if std::env::var_os("TEST_LOG").is_some() {
+            let _ = tracing_subscriber::fmt()
+                .with_env_filter("info")
+                .with_test_writer()
+                .try_init();
+        }
+    });
+}
+
+/// Source files of the graph crate, hashed into the model cache key.
+fn graph_sources_digest() -> String {
+    let dir = root().join("crates/graph/src");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    let mut h = Sha256::new();
+    for f in files {
+        h.update(f.file_name().unwrap().as_encoded_bytes());
+        h.update(std::fs::read(&f).unwrap());
+    }
+    hex::encode(h.finalize())
+}
+
+/// A model of the library in `library_dir` trained with `protocol`, from the cache (under the
+/// target directory, keyed by library, protocol and training code) or trained now.
+pub fn trained_model(name: &str, library_dir: &Path, protocol: &TrainConfig) -> PathBuf {
+    static LOCK: Mutex<()> = Mutex::new(());
+    let _one_at_a_time = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let lib = Library::load(library_dir).unwrap();
+    let mut h = Sha256::new();
+    h.update(lib.fingerprint());
+    h.update(serde_json::to_vec(protocol).unwrap());
+    h.update(graph_sources_digest());
+    let key = &hex::encode(h.finalize())[..16];
+    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("skillgraph-model-{name}-{key}.safetensors"));
+    if GraphModel::load(&path, &lib).is_err() {
+        let started = Instant::now();
+        let model = skillgraph::graph::train::train(&lib, protocol, &mut |_| {}).unwrap();
+        eprintln!(
+            "trained the {name} model in {:.1} s: {:?}",
+            started.elapsed().as_secs_f64(),
+            model.quality()
+        );
+        model.save(&path).unwrap();
+    }
+    path
+}
+
+/// The shipped library with the full default protocol (the paper's decisions need it).
+pub async fn paper_model() -> PathBuf {
+    tokio::task::spawn_blocking(|| trained_model("paper", &skills_dir(), &TrainConfig::default()))
+        .await
+        .unwrap()
+}
+
+/// The small library with the tiny protocol: any model will do.
+pub async fn small_model() -> PathBuf {
+    tokio::task::spawn_blocking(|| trained_model("small", &small_library_dir(), &tiny_protocol()))
+        .await
+        .unwrap()
+}
+
+/// A configuration for a test server: free port, fresh data directory, `library_dir` with
+/// `model` imported, the tiny training protocol, retraining off.
+pub fn test_config(data_dir: &Path, library_dir: &Path, model: &Path) -> Config {
+    let mut config = Config::default();
+    config.listen = SocketAddr::from(([127, 0, 0, 1], 0));
+    config.data_dir = data_dir.to_path_buf();
+    config.library_dir = library_dir.to_path_buf();
+    config.graph.import_model = Some(model.to_path_buf());
+    config.graph.train = tiny_protocol();
+    config.graph.retrain = RetrainPolicy::Off;
+    config
+}
+
+pub struct TestApp {
+    pub base: String,
+    pub client: reqwest::Client,
+    pub service: Arc<Service>,
+    pub operator: String,
+    pub data_dir: tempfile::TempDir,
+    shutdown: Option<oneshot::Sender<()>>,
+    server: Option<tokio::task::JoinHandle<()>>,
+}
+
+/// The server on the small library.
+pub async fn spawn_app() -> TestApp {
+    spawn_app_with(|_| {}).await
+}
+
+/// The server on the small library, its configuration adjusted by `adjust`.
+pub async fn spawn_app_with(adjust: impl FnOnce(&mut Config)) -> TestApp {
+    let model = small_model().await;
+    spawn_server(&small_library_dir(), &model, adjust).await
+}
+
+/// The server on the shipped library with the paper model.
+pub async fn spawn_paper_app() -> TestApp {
+    let model = paper_model().await;
+    spawn_server(&skills_dir(), &model, |_| {}).await
+}
+
+pub async fn spawn_server(
+    library_dir: &Path,
+    model: &Path,
+    adjust: impl FnOnce(&mut Config),
+) -> TestApp {
+    init_logs();
+    let data_dir = tempfile::tempdir().unwrap();
+    let mut config = test_config(data_dir.path(), library_dir, model);
+    adjust(&mut config);
+    let configured = config.auth.operator_token.clone();
+    let server = Server::build(config).await.unwrap();
+    let base = format!("http://{}", server.local_addr());
+    let service = Arc::clone(server.service());
+    let (tx, rx) = oneshot::channel::<()>();
+    let handle = tokio::spawn(async move {
+        server
+            .run(async {
+                let _ = rx.await;
+            })
+            .await
+            .unwrap()
+    });
+    let operator = configured.unwrap_or_else(|| {
+        std::fs::read_to_string(data_dir.path().join("operator.token"))
+            .unwrap()
+            .trim()
+            .to_string()
+    });
+    let client = reqwest::Client::builder()
+        .timeout(Duration::from_secs(60))
+        .build()
+        .unwrap();
+    TestApp {
+        base,
+        client,
+        service,
+        operator,
+        data_dir,
+        shutdown: Some(tx),
+        server: Some(handle),
+    }
+}
+
+impl TestApp {
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    pub async fn token(&self, role: Role) -> String {
+        create_token(self.service.store(), role, "test")
+            .await
+            .unwrap()
+    }
+
+    pub async fn get(&self, path: &str) -> Response {
+        self.client.get(self.url(path)).send().await.unwrap()
+    }
+
+    pub async fn post_json(&self, path: &str, body: &Value, token: Option<&str>) -> Response {
+        let mut req = self.client.post(self.url(path)).json(body);
+        if let Some(t) = token {
+            req = req.bearer_auth(t);
+        }
+        req.send().await.unwrap()
+    }
+
+    pub async fn query(&self, body: &Value) -> Response {
+        self.post_json("/v1/query", body, None).await
+    }
+
+    pub async fn upload_skill(&self, metadata: &Value, weights: Vec<u8>) -> Response {
+        let form = Form::new()
+            .text("metadata", metadata.to_string())
+            .part("weights", Part::bytes(weights).file_name("w.safetensors"));
+        self.client
+            .post(self.url("/v1/skills"))
+            .bearer_auth(&self.operator)
+            .multipart(form)
+            .send()
+            .await
+            .unwrap()
+    }
+
+    /// Starts a run with the given protocol overrides and returns its id.
+    pub async fn train(&self, config: Value) -> i64 {
+        let r = self
+            .post_json(
+                "/v1/graph/train",
+                &json!({ "config": config }),
+                Some(&self.operator),
+            )
+            .await;
+        assert_eq!(r.status(), StatusCode::ACCEPTED);
+        r.json::<Value>().await.unwrap()["run_id"].as_i64().unwrap()
+    }
+
+    /// Polls a run until it is no longer running.
+    pub async fn wait_run(&self, id: i64) -> Value {
+        let started = Instant::now();
+        loop {
+            let run: Value = self
+                .get(&format!("/v1/graph/runs/{id}"))
+                .await
+                .json()
+                .await
+                .unwrap();
+            if run["status"] != "running" {
+                return run;
+            }
+            assert!(started.elapsed() < WAIT, "run {id} did not finish");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
+    /// Row counts and contents digest of every table: equal before and after means unchanged.
+    pub async fn db_digest(&self) -> String {
+        db_digest(self.service.store()).await
+    }
+
+    pub async fn stop(mut self) {
+        if let Some(tx) = self.shutdown.take() {
+            let _ = tx.send(());
+        }
+        if let Some(h) = self.server.take() {
+            h.await.unwrap();
+        }
+    }
+}
+
+pub async fn db_digest(store: &skillgraph::store::Store) -> String {
+    let mut conn = store.read().await.unwrap();
+    let mut out = String::new();
+    let tables = [
+        "feature_schema",
+        "env_classes",
+        "task_classes",
+        "weights",
+        "skills",
+        "training_runs",
+        "graph_models",
+        "active_model",
+        "api_tokens",
+        "jobs",
+    ];
+    for t in tables {
+        let (n,): (i64,) = sqlx::query_as(&format!("SELECT COUNT(*) FROM {t}"))
+            .fetch_one(&mut *conn)
+            .await
+            .unwrap();
+        out.push_str(&format!("{t}={n};"));
+    }
+    let (schema,): (String,) = sqlx::query_as("SELECT body FROM feature_schema")
+        .fetch_one(&mut *conn)
+        .await
+        .unwrap();
+    let skills: Vec<(String, String)> =
+        sqlx::query_as("SELECT name, status FROM skills ORDER BY id")
+            .fetch_all(&mut *conn)
+            .await
+            .unwrap();
+    let active: Option<(String,)> = sqlx::query_as("SELECT version FROM active_model")
+        .fetch_optional(&mut *conn)
+        .await
+        .unwrap();
+    out.push_str(&format!(
+        "{}|{skills:?}|{active:?}",
+        hex::encode(Sha256::digest(schema))
+    ));
+    out
+}
+
+/// Safetensors networks for a skill: actor obs_dim → 16 → act_dim, critic obs+act → 16 → 1.
+pub fn skill_weights(obs_dim: usize, act_dim: usize) -> Vec<u8> {
+    let layers = [
+        ("actor.fc1", 16, obs_dim),
+        ("actor.fc2", act_dim, 16),
+        ("critic.fc1", 16, obs_dim + act_dim),
+        ("critic.fc2", 1, 16),
+    ];
+    let data: Vec<(String, Vec<usize>, Vec<u8>)> = layers
+        .iter()
+        .flat_map(|&(name, out, inp)| {
+            let w: Vec<u8> = (0..out * inp)
+                .flat_map(|i| (i as f32 * 1e-3).to_le_bytes())
+                .collect();
+            [
+                (format!("{name}.weight"), vec![out, inp], w),
+                (format!("{name}.bias"), vec![out], vec![0u8; 4 * out]),
+            ]
+        })
+        .collect();
+    let views: Vec<(String, TensorView<'_>)> = data
+        .iter()
+        .map(|(n, s, d)| {
+            (
+                n.clone(),
+                TensorView::new(Dtype::F32, s.clone(), d).unwrap(),
+            )
+        })
+        .collect();
+    safetensors::serialize(views, None).unwrap()
+}
+
+/// Metadata of a flocking skill on the fixed environment with its own task class at
+/// (d_ref, r_perc).
+pub fn flocking_skill(name: &str, d_ref: f64, r_perc: f64) -> Value {
+    json!({
+        "name": name,
+        "environment": "fixed",
+        "task": {"family": "flocking", "features": {"v_max": 1, "v_min": 0, "d_ref": d_ref, "r_perc": r_perc}},
+        "obs_dim": 28,
+        "act_dim": 2,
+        "provenance": "integration test"
+    })
+}
+
+/// The binary as a child process (`serve` on a free port); stdout's first line gives the address.
+pub struct ChildServer {
+    pub child: Child,
+    pub base: String,
+}
+
+pub fn spawn_child(
+    data_dir: &Path,
+    library_dir: &Path,
+    model: &Path,
+    extra: &[&str],
+) -> ChildServer {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_skillgraph"));
+    cmd.args(["serve", "--listen", "127.0.0.1:0"])
+        .arg("--data-dir")
+        .arg(data_dir)
+        .arg("--library")
+        .arg(library_dir)
+        .arg("--set")
+        .arg(format!(
+            "graph.import_model={}",
+            toml_string(&model.display().to_string())
+        ))
+        .args(["--set", "graph.retrain=\"off\""])
+        .args(extra)
+        .env_remove("RUST_LOG")
+        .stdout(Stdio::piped())
+        .stderr(if std::env::var_os("TEST_LOG").is_some() {
+            Stdio::inherit()
+        } else {
+            Stdio::null()
+        });
+    let mut child = cmd.spawn().unwrap();
+    let stdout = child.stdout.take().unwrap();
+    let mut line = String::new();
+    BufReader::new(stdout).read_line(&mut line).unwrap();
+    let base = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
+        .to_string();
+    ChildServer { child, base }
+}
+
+pub fn toml_string(s: &str) -> String {
+    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
+/// Waits until `/readyz` answers 200.
+pub async fn wait_ready(client: &reqwest::Client, base: &str) -> Value {
+    let started = Instant::now();
+    loop {
+        if let Ok(r) = client.get(format!("{base}/readyz")).send().await {
+            if r.status() == StatusCode::OK {
+                return r.json().await.unwrap();
+            }
+        }
+        assert!(started.elapsed() < WAIT, "{base} did not become ready");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
