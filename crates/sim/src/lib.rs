@@ -7,7 +7,8 @@
 //!   (env `(boundary, L)`, family `"flocking"` task `(v_max, v_min, d_ref, r_perc)` or
 //!   `"adversarial"` task `(v_max, v_min, Δh, n_o, r_atta)`) or [`SimConfig::flocking`] /
 //!   [`SimConfig::adversarial`], override fields, then [`Env::new`].
-//! - [`Env`]: `reset(seed)`, `step(&actions)` (n_agents × 2 row-major, only learning rows read),
+//! - [`Env`]: `reset(seed)` (or `reset_to(positions, velocities)` for a hand-placed state),
+//!   `step(&actions)` (n_agents × 2 row-major, only learning rows read),
 //!   flat `obs()` (n_agents × [`Env::obs_dim`] = 28, dead rows 0), `rewards()`, `alive()`,
 //!   `learner_mask()` (rows to act next: learning team, alive, not a leader), and per step one
 //!   transition `(prev_obs row, action row, reward, obs row)` for every row of
@@ -21,6 +22,8 @@
 //! - [`policy`]: `random`, `scripted` and [`policy::run_episode`] for any
 //!   `FnMut(&[f32] obs, &mut [f32] actions)`.
 //! - [`render`]: [`render::snapshot`] (PNG like the paper's Fig. 6) and [`render::gif`].
+//!
+//! Design, defaults versus reference quirks and measured speed: `docs/simulator.md`.
 
 pub mod adversarial;
 pub mod batch;
