@@ -36,17 +36,6 @@ impl TopK {
         self.len = 0;
     }
 
-    #[inline]
-    pub fn full(&self) -> bool {
-        self.len == self.k
-    }
-
-    /// The distance² of the K-th best, once full.
-    #[inline]
-    pub fn worst(&self) -> f64 {
-        self.d2[self.len - 1]
-    }
-
     /// Candidates farther than this (distance²) cannot enter: the K-th best once full, else `r2`.
     #[inline]
     pub fn limit(&self, r2: f64) -> f64 {
@@ -149,11 +138,6 @@ impl Grid {
             scratch: Vec::with_capacity(expected),
             cursor: Vec::with_capacity(n * n),
         }
-    }
-
-    /// Cells per side.
-    pub fn cells_per_side(&self) -> usize {
-        self.n
     }
 
     #[inline]
