@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::encoder::{init_layers, EncoderConfig, TrainableEncoder};
 use crate::library::Library;
-use crate::model::{GraphModel, ModelParts};
+use crate::model::{GraphModel, ModelParts, ALPHA_HIGH};
 use crate::samples::{SampleLibrary, SoftMargin, SoftSampling, StepBatch, DEFAULT_SAMPLE_COUNT};
 use crate::transh::{score_rows, Tables};
 use crate::GraphError;
@@ -36,12 +36,15 @@ impl Default for LossWeights {
 
 /// Early stop: every `check_every` iterations, stop once the mean loss of the last window improved
 /// by less than `min_rel_improvement` over the window before it and every skill's class centre
-/// ranks it first with S ≥ α_high (quality holds).
+/// ranks it first with S ≥ α_high + [`EARLY_STOP_MARGIN`] (quality holds, with room to spare).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EarlyStop {
     pub check_every: usize,
     pub min_rel_improvement: f64,
 }
+
+/// Score margin above α_high that every class centre needs before training may stop early.
+pub const EARLY_STOP_MARGIN: f64 = 0.005;
 
 /// Everything that defines a training run; stored with the model it produced.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -89,7 +92,7 @@ impl Default for TrainConfig {
             soft_margin: SoftMargin::Class,
             early_stop: Some(EarlyStop {
                 check_every: 20,
-                min_rel_improvement: 0.05,
+                min_rel_improvement: 0.1,
             }),
         }
     }
@@ -391,7 +394,8 @@ pub fn train(
                 let (prev, last) = (window(curve.len() - 2 * w), window(curve.len() - w));
                 if (prev - last) / prev.abs().max(1e-12) < es.min_rel_improvement {
                     let probe = build(&params, Vec::new(), RunStats::placeholder())?;
-                    if probe.quality().all_centres_first {
+                    let q = probe.quality();
+                    if q.all_centres_first && q.min_centre_score >= ALPHA_HIGH + EARLY_STOP_MARGIN {
                         stopped_early = true;
                         break;
                     }
