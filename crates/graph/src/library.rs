@@ -137,25 +137,7 @@ fn resolve_features(
     values: &BTreeMap<String, ClassValue>,
     field: &str,
 ) -> Result<Vec<(f64, f64)>, GraphError> {
-    if let Some(unknown) = values
-        .keys()
-        .find(|k| !features.iter().any(|f| &f.name == *k))
-    {
-        return Err(GraphError::input(
-            &format!("{field}.{unknown}"),
-            "unknown feature",
-        ));
-    }
-    features
-        .iter()
-        .map(|f| {
-            let name = format!("{field}.{}", f.name);
-            let v = values
-                .get(&f.name)
-                .ok_or_else(|| GraphError::input(&name, "missing feature"))?;
-            v.range(f, &name)
-        })
-        .collect()
+    crate::schema::by_name(features, values, field, |f, v, name| v.range(f, name))
 }
 
 impl Library {

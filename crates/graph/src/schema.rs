@@ -230,26 +230,36 @@ impl Schema {
                     .collect()
             }
             FeatureInput::Named(map) => {
-                if let Some(unknown) = map.keys().find(|k| !features.iter().any(|f| &f.name == *k))
-                {
-                    return Err(GraphError::input(
-                        &format!("{field}.{unknown}"),
-                        "unknown feature",
-                    ));
-                }
-                features
-                    .iter()
-                    .map(|f| {
-                        let name = format!("{field}.{}", f.name);
-                        let v = map
-                            .get(&f.name)
-                            .ok_or_else(|| GraphError::input(&name, "missing feature"))?;
-                        f.value_of(v, &name)
-                    })
-                    .collect()
+                by_name(features, map, field, |f, v, name| f.value_of(v, name))
             }
         }
     }
+}
+
+/// Maps a by-name object onto `features` in order: unknown and missing names are errors naming
+/// `field.name`; `value` converts each present entry.
+pub(crate) fn by_name<V, T>(
+    features: &[Feature],
+    map: &BTreeMap<String, V>,
+    field: &str,
+    value: impl Fn(&Feature, &V, &str) -> Result<T, GraphError>,
+) -> Result<Vec<T>, GraphError> {
+    if let Some(unknown) = map.keys().find(|k| !features.iter().any(|f| &f.name == *k)) {
+        return Err(GraphError::input(
+            &format!("{field}.{unknown}"),
+            "unknown feature",
+        ));
+    }
+    features
+        .iter()
+        .map(|f| {
+            let name = format!("{field}.{}", f.name);
+            let v = map
+                .get(&f.name)
+                .ok_or_else(|| GraphError::input(&name, "missing feature"))?;
+            value(f, v, &name)
+        })
+        .collect()
 }
 
 /// Features as the family's positional vector or as an object by feature name.
