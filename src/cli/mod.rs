@@ -2,6 +2,7 @@
 //! Input errors exit with code 2 and a one-line message naming the field; other failures exit 1.
 
 pub mod graph;
+pub mod library;
 pub mod serve;
 pub mod sim;
 pub mod skill;
@@ -36,6 +37,11 @@ pub enum Command {
     },
     /// Rank the skills for an environment + task and decide select / blend / refine.
     Query(graph::QueryCommand),
+    /// Train the skill library's skills and report their evaluation against the bars.
+    Library {
+        #[command(subcommand)]
+        command: library::LibraryCommand,
+    },
     /// Swarm simulator: run episodes and render snapshots.
     Sim {
         #[command(subcommand)]
@@ -65,6 +71,7 @@ pub fn run(cli: Cli) -> i32 {
     let result = match cli.command {
         Command::Graph { command } => graph::run(command),
         Command::Query(command) => graph::run_query(command),
+        Command::Library { command } => library::run(command),
         Command::Sim { command } => sim::run(command),
         Command::Skill { command } => skill::run(command),
         Command::Serve(args) => serve::run(args),

@@ -9,12 +9,16 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::sim::{scenario_config, ScenarioArgs};
 use crate::cli::InputError;
+use crate::marl::bars;
 use crate::marl::evaluate::{evaluate, EvalConfig, Evaluation, EVAL_EPISODES};
 use crate::marl::mlp::NetShape;
-use crate::marl::run::{self, RunOptions, TrainedSkill};
+use crate::marl::run::{self, Probe, RunOptions, TrainedSkill};
 use crate::marl::skill::Skill;
 use crate::marl::train::{RoundLog, TrainConfig, Trainer, PAPER_SEED, REFINE_FRACTION};
 use crate::sim::{Family, SimConfig};
+
+/// Episodes of each probe evaluation during training.
+const PROBE_EPISODES: usize = 5;
 
 #[derive(Debug, Subcommand)]
 pub enum SkillCommand {
@@ -87,7 +91,13 @@ pub struct TrainArgs {
     /// Evaluation episodes after training.
     #[arg(long, default_value_t = EVAL_EPISODES)]
     pub eval_episodes: usize,
-    /// Output directory: skill.safetensors, checkpoint.safetensors, curve.csv/png, metrics.json.
+    /// Evaluate 5 probe episodes (seeds 100…) every this many episodes (0: never).
+    #[arg(long, default_value_t = 0)]
+    pub probe_every: usize,
+    /// Ship the probed policy with the highest evaluation return (needs --probe-every).
+    #[arg(long, requires = "probe_every")]
+    pub keep_best: bool,
+    /// Output directory: skill.safetensors, skill.curve.csv/png, checkpoint.safetensors, metrics.json.
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -247,6 +257,8 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
             episodes: args.eval_episodes,
             ..EvalConfig::default()
         },
+        probe: (args.probe_every > 0)
+            .then(|| Probe::new(args.probe_every, PROBE_EPISODES, args.keep_best)),
         provenance,
     };
     let bar = progress_bar(config.episodes, "train");
@@ -262,10 +274,14 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
         args.scenario.task
     );
     write_outputs(&trained, &args.out, "skill", &title)?;
+    let check = bars::check(&trained.evaluation);
     let metrics = serde_json::json!({
         "episodes": trained.episodes,
+        "selected_episode": trained.selected_episode,
         "train_seconds": trained.train_s,
         "evaluation": trained.evaluation,
+        "bar": check,
+        "probes": trained.probes,
     });
     std::fs::write(
         args.out.join("metrics.json"),
@@ -276,6 +292,7 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
         trained.episodes, trained.train_s
     );
     println!("{}", describe(&trained.evaluation));
+    println!("bar {check}");
     println!("wrote {}", args.out.join("skill.safetensors").display());
     Ok(())
 }
@@ -332,6 +349,7 @@ fn eval(args: EvalArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&evaluation)?);
     } else {
         println!("{}", describe(&evaluation));
+        println!("bar {}", bars::check(&evaluation));
         println!("wrote {}", snapshot.display());
     }
     Ok(())

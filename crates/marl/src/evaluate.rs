@@ -113,6 +113,16 @@ impl Evaluation {
             Evaluation::Adversarial(a) => a.reward.mean,
         }
     }
+
+    /// Which of two policies is better, higher is better: flocking the evaluation return;
+    /// adversarial the survivor margin green alive − red alive (the return also pays for attacks
+    /// that never kill, so it can prefer a policy that loses more agents).
+    pub fn score(&self) -> f64 {
+        match self {
+            Evaluation::Flocking(f) => f.reward.mean,
+            Evaluation::Adversarial(a) => a.green_alive.mean - a.red_alive.mean,
+        }
+    }
 }
 
 /// Runs `cfg.episodes` deterministic episodes of `actor` in parallel (episode k seeded

@@ -11,11 +11,17 @@ pub const PAPER_EPS: f64 = 0.1;
 /// Gaussian action-noise scale σ (paper "noise", SIM_MARL.md §8.5, §8.9).
 pub const PAPER_SIGMA: f64 = 0.8;
 
-/// Exploration settings of one learning group (no decay, §8.5).
+/// Exploration settings of one learning group. No decay by default (§8.5); with `final_eps` /
+/// `final_sigma` the values move linearly to those by the end of training (the ref's
+/// commented-out linear decay, configurable per §8.5).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Exploration {
     pub eps: f64,
     pub sigma: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_eps: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_sigma: Option<f64>,
 }
 
 impl Default for Exploration {
@@ -23,11 +29,24 @@ impl Default for Exploration {
         Self {
             eps: PAPER_EPS,
             sigma: PAPER_SIGMA,
+            final_eps: None,
+            final_sigma: None,
         }
     }
 }
 
 impl Exploration {
+    /// The settings in force after `progress` ∈ [0, 1] of the training episodes.
+    pub fn at(&self, progress: f64) -> Self {
+        let t = progress.clamp(0.0, 1.0);
+        let lerp = |from: f64, to: Option<f64>| to.map_or(from, |to| from + (to - from) * t);
+        Self {
+            eps: lerp(self.eps, self.final_eps),
+            sigma: lerp(self.sigma, self.final_sigma),
+            ..*self
+        }
+    }
+
     /// Turns one group's deterministic actions μ(o) (all rows of one environment) into
     /// exploratory ones, in place: one coin flip for the group, then per-component noise.
     pub fn perturb(&self, actions: &mut [f32], rng: &mut ChaCha8Rng) {
@@ -55,6 +74,7 @@ mod tests {
         let exp = Exploration {
             eps: 0.0,
             sigma: 0.3,
+            ..Exploration::default()
         };
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let mut sum = 0.0;
@@ -72,6 +92,7 @@ mod tests {
         let exp = Exploration {
             eps: 0.5,
             sigma: 0.0,
+            ..Exploration::default()
         };
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let (mut random_steps, steps) = (0, 4000);
@@ -86,5 +107,17 @@ mod tests {
             random_steps += usize::from(untouched == 0);
         }
         assert!((random_steps as f64 / steps as f64 - 0.5).abs() < 0.05);
+    }
+
+    #[test]
+    fn decay_moves_linearly_to_the_final_values() {
+        let exp = Exploration {
+            final_sigma: Some(0.2),
+            ..Exploration::default()
+        };
+        assert_eq!(exp.at(0.0).sigma, 0.8);
+        assert!((exp.at(0.5).sigma - 0.5).abs() < 1e-12);
+        assert!((exp.at(1.0).sigma - 0.2).abs() < 1e-12);
+        assert_eq!(exp.at(0.7).eps, 0.1, "eps has no final value: constant");
     }
 }

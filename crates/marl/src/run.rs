@@ -1,6 +1,6 @@
 //! One complete skill-training run, shared by the CLI, the library trainer and refine jobs:
 //! rounds until the episode budget, checkpoints, optional probe evaluations (keeping the best
-//! policy by evaluation return), then the skill, its curve and its final evaluation.
+//! policy by evaluation score), then the skill, its curve and its final evaluation.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -24,7 +24,7 @@ pub struct Probe {
     /// Evaluate after every this many episodes (and at the end).
     pub every: usize,
     pub eval: EvalConfig,
-    /// Ship the probed policy with the highest evaluation return instead of the last one.
+    /// Ship the probed policy with the best [`Evaluation::score`] instead of the last one.
     pub keep_best: bool,
 }
 
@@ -118,7 +118,7 @@ pub fn run(
                     episode: done,
                     evaluation,
                 });
-                let score = evaluation.reward();
+                let score = evaluation.score();
                 if probe.keep_best && best.as_ref().is_none_or(|(s, _, _)| score > *s) {
                     let meta = training_meta(&trainer, opts, started.elapsed().as_secs_f64(), done);
                     best = Some((score, done, trainer.skill(meta, false)));

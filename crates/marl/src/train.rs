@@ -343,7 +343,8 @@ impl Trainer {
         self.envs.reset(&seeds);
         let (mut reward, mut reward_std, mut reward_steps) = (0.0, 0.0, 0usize);
         let (mut env_steps, mut transitions) = (0, 0);
-        let exploration = self.config.exploration;
+        let progress = self.episodes_done as f64 / self.config.episodes.max(1) as f64;
+        let exploration = self.config.exploration.at(progress);
         let terminal_on_death = self.config.terminal_on_death;
         while self.envs.envs().iter().any(|e| !e.done()) {
             let actor = self.learner.actor();
