@@ -7,21 +7,25 @@ use crate::mlp::{Mlp, OutputActivation};
 use crate::ops::leaky_relu_ones;
 use crate::MarlError;
 
-/// Candle variables of one network. Each layer is one `out × (in + 1)` variable `[W | b]`, and
-/// every layer input carries a trailing column of ones, so `x Wᵀ + b` is a single matmul node.
+/// Candle variables of one network. Each layer is one `(in + 1) × out` variable `[W | b]ᵀ`, and
+/// every layer input carries a trailing column of ones, so `x Wᵀ + b` is a single matmul node
+/// (stored transposed, so no transpose node either).
 pub struct Network {
     activation: OutputActivation,
     dims: Vec<(usize, usize)>,
     layers: Vec<Var>,
 }
 
-/// `[W | b]` row-major, `out × (in + 1)`.
+/// `[W | b]ᵀ` row-major, `(in + 1) × out`, from the `out × in` weight and the bias.
 fn augmented(weight: &[f32], bias: &[f32], in_dim: usize) -> Vec<f32> {
-    let mut wb = Vec::with_capacity(weight.len() + bias.len());
-    for (row, b) in weight.chunks_exact(in_dim).zip(bias) {
-        wb.extend_from_slice(row);
-        wb.push(*b);
+    let out_dim = bias.len();
+    let mut wb = vec![0.0; (in_dim + 1) * out_dim];
+    for (o, row) in weight.chunks_exact(in_dim).enumerate() {
+        for (k, &w) in row.iter().enumerate() {
+            wb[k * out_dim + o] = w;
+        }
     }
+    wb[in_dim * out_dim..].copy_from_slice(bias);
     wb
 }
 
@@ -35,7 +39,7 @@ impl Network {
             .map(|l| {
                 Var::from_vec(
                     augmented(&l.weight, &l.bias, l.in_dim),
-                    (l.out_dim, l.in_dim + 1),
+                    (l.in_dim + 1, l.out_dim),
                     &Device::Cpu,
                 )
             })
@@ -53,7 +57,7 @@ impl Network {
             let wb = augmented(&l.weight, &l.bias, l.in_dim);
             var.set(&Tensor::from_vec(
                 wb,
-                (l.out_dim, l.in_dim + 1),
+                (l.in_dim + 1, l.out_dim),
                 &Device::Cpu,
             )?)?;
         }
@@ -80,7 +84,7 @@ impl Network {
         let last = self.layers.len() - 1;
         let mut h = x.clone();
         for (i, var) in self.layers.iter().enumerate() {
-            h = h.matmul(&param(var).t()?)?;
+            h = h.matmul(&param(var))?;
             if i < last {
                 h = leaky_relu_ones(&h)?;
             }
@@ -105,10 +109,11 @@ impl Network {
             );
             match grads.get(var.as_tensor()) {
                 Some(g) => {
-                    for row in g.flatten_all()?.to_vec1::<f32>()?.chunks_exact(in_dim + 1) {
-                        w.extend_from_slice(&row[..in_dim]);
-                        b.push(row[in_dim]);
+                    let g = g.flatten_all()?.to_vec1::<f32>()?;
+                    for o in 0..out_dim {
+                        w.extend((0..in_dim).map(|k| g[k * out_dim + o]));
                     }
+                    b.extend_from_slice(&g[in_dim * out_dim..]);
                 }
                 None => {
                     w.resize(in_dim * out_dim, 0.0);
