@@ -13,6 +13,7 @@ pub mod malloc;
 pub mod mlp;
 pub mod network;
 pub mod ops;
+pub mod policy;
 pub mod rollout;
 pub mod run;
 pub mod skill;
