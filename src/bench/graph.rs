@@ -97,7 +97,11 @@ fn paper_cases(model: &GraphModel, paths: &Paths) -> anyhow::Result<(Vec<Query>,
 
 pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     let library = Library::load(&args.paths.library)?;
-    let stored = if args.reuse_model { crate::cli::graph::find_model(&args.paths, &library)? } else { None };
+    let stored = if args.reuse_model {
+        crate::cli::graph::find_model(&args.paths, &library)?
+    } else {
+        None
+    };
     let model = match stored {
         Some(model) => model,
         None => {
@@ -109,15 +113,30 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
             println!("graph_train_iterations {} iterations", stats.iterations_run);
             println!("graph_train_steps {} steps", stats.steps);
             println!("graph_step_ms {:.2} ms", stats.mean_step_ms);
-            println!("graph_step_speedup_vs_reference {:.1} x", REF_STEP_MS / stats.mean_step_ms);
-            println!("graph_train_speedup_vs_reference {:.1} x", REF_TRAIN_SECONDS / train_s);
-            println!("graph_distinct_entities_per_step {:.0} entities", stats.mean_distinct_entities);
+            println!(
+                "graph_step_speedup_vs_reference {:.1} x",
+                REF_STEP_MS / stats.mean_step_ms
+            );
+            println!(
+                "graph_train_speedup_vs_reference {:.1} x",
+                REF_TRAIN_SECONDS / train_s
+            );
+            println!(
+                "graph_distinct_entities_per_step {:.0} entities",
+                stats.mean_distinct_entities
+            );
             model
         }
     };
     let quality = model.quality();
-    println!("graph_quality_centres_first {} of {}", quality.centres_first, quality.skills);
-    println!("graph_quality_min_centre_score {:.4} score", quality.min_centre_score);
+    println!(
+        "graph_quality_centres_first {} of {}",
+        quality.centres_first, quality.skills
+    );
+    println!(
+        "graph_quality_min_centre_score {:.4} score",
+        quality.min_centre_score
+    );
     let (paper, passed) = paper_cases(&model, &args.paths)?;
     println!("graph_paper_cases_passed {passed} of {}", paper.len());
 

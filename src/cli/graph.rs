@@ -285,7 +285,13 @@ pub fn run(command: GraphCommand) -> anyhow::Result<()> {
             println!("{}", model.version());
             Ok(())
         }
-        GraphCommand::Plot { paths, out, env, family, task } => {
+        GraphCommand::Plot {
+            paths,
+            out,
+            env,
+            family,
+            task,
+        } => {
             let query = match (env, family, task) {
                 (Some(env), Some(family), Some(task)) => Some(QueryArgs {
                     env,

@@ -22,7 +22,11 @@ impl InputError {
 }
 
 #[derive(Debug, Parser)]
-#[command(name = "skillgraph", version, about = "Pick, blend or refine multi-agent skills with a skill graph")]
+#[command(
+    name = "skillgraph",
+    version,
+    about = "Pick, blend or refine multi-agent skills with a skill graph"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
