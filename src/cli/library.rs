@@ -19,11 +19,13 @@ use crate::marl::bars;
 use crate::marl::evaluate::{evaluate, EvalConfig, Evaluation};
 use crate::marl::run::{self, Probe, RunOptions};
 use crate::marl::train::{TrainConfig, Trainer, PAPER_SEED};
-use crate::sim::{Family, SimConfig};
+use crate::sim::{Boundary, Family, SimConfig, Task};
 
-/// Probe evaluations during library training: every 100 episodes, 5 episodes, best kept.
+/// Probe evaluations during library training: every 100 episodes, best kept; flocking 5
+/// episodes of 500 steps, adversarial 10 (its outcomes vary more between episodes).
 const PROBE_EVERY: usize = 100;
-const PROBE_EPISODES: usize = 5;
+const PROBE_EPISODES_FLOCKING: usize = 5;
+const PROBE_EPISODES_ADVERSARIAL: usize = 10;
 
 #[derive(Debug, Subcommand)]
 pub enum LibraryCommand {
@@ -75,6 +77,7 @@ struct Plan {
     name: String,
     sim: SimConfig,
     config: TrainConfig,
+    probe: Probe,
     key: String,
 }
 
@@ -136,21 +139,30 @@ fn plans(lib: &Library, args: &LibraryTrainArgs) -> anyhow::Result<Vec<Plan>> {
             .iter()
             .map(|n| nominal(&family.features, &spec.task_ranges, n))
             .collect::<anyhow::Result<Vec<f64>>>()?;
-        let sim = SimConfig::from_features(&env, &family.name, &task)
+        let mut sim = SimConfig::from_features(&env, &family.name, &task)
             .with_context(|| format!("skill {}", spec.name))?;
+        // Library flocking skills are trained leaderless, the reference's training config
+        // (SIM_MARL.md §7.6): with a leader the flock's order stays near 0.96 (docs/library.md).
+        if let Task::Flocking(f) = &mut sim.task {
+            f.n_leaders = 0;
+        }
         let mut config = TrainConfig::paper(sim_family);
         config.seed = args.seed;
         if let Some(episodes) = args.episodes {
             config.episodes = episodes;
         }
-        let canon = serde_json::to_vec(
-            &json!({ "config": config, "sim": sim, "probe_every": PROBE_EVERY, "probe_episodes": PROBE_EPISODES }),
-        )?;
+        let probe_episodes = match sim_family {
+            Family::Flocking => PROBE_EPISODES_FLOCKING,
+            Family::Adversarial => PROBE_EPISODES_ADVERSARIAL,
+        };
+        let probe = Probe::new(PROBE_EVERY, probe_episodes, true);
+        let canon = serde_json::to_vec(&json!({ "config": config, "sim": sim, "probe": probe }))?;
         let key = hex::encode(Sha256::digest(canon));
         out.push(Plan {
             name: spec.name.clone(),
             sim,
             config,
+            probe,
             key,
         });
     }
@@ -182,7 +194,7 @@ fn train_one(
     let opts = RunOptions {
         checkpoint: None,
         eval,
-        probe: Some(Probe::new(PROBE_EVERY, PROBE_EPISODES, true)),
+        probe: Some(plan.probe),
         provenance: Some(json!({ "library": plan.name })),
     };
     let bar = bars_out.add(progress_bar(
@@ -194,11 +206,12 @@ fn train_one(
         bar.set_message(round_message(log));
     })?;
     bar.finish_and_clear();
-    let check = bars::check(&trained.evaluation);
+    let boundary = plan.sim.boundary;
+    let check = bars::check(&trained.evaluation, boundary);
     let first_pass = trained
         .probes
         .iter()
-        .find(|p| bars::check(&p.evaluation).passed)
+        .find(|p| bars::check(&p.evaluation, boundary).passed)
         .map(|p| p.episode);
     let weights = format!("{}.safetensors", plan.name);
     let curve = format!("{}.curve.csv", plan.name);
@@ -319,10 +332,11 @@ fn cells(e: &Evaluation) -> String {
 
 fn report(args: LibraryReportArgs) -> anyhow::Result<()> {
     let lib = Library::load(&args.dir).map_err(|e| InputError::new(format!("--dir: {e}")))?;
+    let resolved = lib.resolve()?;
     println!("| skill | episodes (shipped) | wall time | trained | untrained | bar |");
     println!("|---|---|---|---|---|---|");
     let mut total = 0.0;
-    for entry in &lib.skills {
+    for (entry, spec) in lib.skills.iter().zip(&resolved.skills) {
         let Some(m) = &entry.metrics else {
             println!("| {} | – | – | not trained | – | – |", entry.name);
             continue;
@@ -332,10 +346,12 @@ fn report(args: LibraryReportArgs) -> anyhow::Result<()> {
                 .cloned()
                 .and_then(|v| serde_json::from_value::<Evaluation>(v).ok())
         };
-        let check = m
-            .get("bar")
-            .cloned()
-            .and_then(|v| serde_json::from_value::<bars::BarCheck>(v).ok());
+        let boundary = Boundary::from_feature(nominal(
+            &lib.schema.environment,
+            &spec.env_ranges,
+            "boundary",
+        )?)?;
+        let check = eval("evaluation").map(|e| bars::check(&e, boundary));
         let secs = m
             .get("train_seconds")
             .and_then(|v| v.as_f64())

@@ -15,7 +15,7 @@ use crate::marl::mlp::NetShape;
 use crate::marl::run::{self, Probe, RunOptions, TrainedSkill};
 use crate::marl::skill::Skill;
 use crate::marl::train::{RoundLog, TrainConfig, Trainer, PAPER_SEED, REFINE_FRACTION};
-use crate::sim::{Family, SimConfig};
+use crate::sim::{Family, SimConfig, Task};
 
 /// Episodes of each probe evaluation during training.
 const PROBE_EPISODES: usize = 5;
@@ -47,11 +47,14 @@ pub struct ScenarioFlags {
     /// Training episode length in steps (default 200).
     #[arg(long)]
     pub steps: Option<u32>,
+    /// Flocking leaders (default 1; 0 = the reference's training configuration).
+    #[arg(long)]
+    pub leaders: Option<usize>,
 }
 
 impl ScenarioFlags {
     pub fn sim_config(&self) -> Result<SimConfig, InputError> {
-        scenario_config(&ScenarioArgs {
+        let mut sim = scenario_config(&ScenarioArgs {
             env: self.env.clone(),
             family: self.family.clone(),
             task: self.task.clone(),
@@ -59,7 +62,19 @@ impl ScenarioFlags {
             steps: self.steps,
             agents: self.agents,
             seed: 0,
-        })
+        })?;
+        if let Some(n) = self.leaders {
+            match &mut sim.task {
+                Task::Flocking(f) if n <= sim.n_agents => f.n_leaders = n,
+                Task::Flocking(_) => {
+                    return Err(InputError::new("--leaders: at most the number of agents"))
+                }
+                Task::Adversarial(_) => {
+                    return Err(InputError::new("--leaders: only flocking has leaders"))
+                }
+            }
+        }
+        Ok(sim)
     }
 }
 
@@ -274,7 +289,7 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
         args.scenario.task
     );
     write_outputs(&trained, &args.out, "skill", &title)?;
-    let check = bars::check(&trained.evaluation);
+    let check = bars::check(&trained.evaluation, sim.boundary);
     let metrics = serde_json::json!({
         "episodes": trained.episodes,
         "selected_episode": trained.selected_episode,
@@ -321,6 +336,7 @@ fn eval(args: EvalArgs) -> anyhow::Result<()> {
             task: task.clone(),
             agents: None,
             steps: None,
+            leaders: None,
         }
         .sim_config()?,
         _ => skill_sim_config(&skill)?,
@@ -349,7 +365,7 @@ fn eval(args: EvalArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&evaluation)?);
     } else {
         println!("{}", describe(&evaluation));
-        println!("bar {}", bars::check(&evaluation));
+        println!("bar {}", bars::check(&evaluation, sim.boundary));
         println!("wrote {}", snapshot.display());
     }
     Ok(())
