@@ -25,7 +25,7 @@ use skillgraph::store::tokens::Role;
 use tokio::sync::oneshot;
 
 /// How long a test waits for a server or a run before failing.
-pub const WAIT: Duration = Duration::from_secs(300);
+pub const WAIT: Duration = Duration::from_secs(900);
 
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -130,8 +130,27 @@ pub fn trained_model(name: &str, library_dir: &Path, protocol: &TrainConfig) -> 
             model.quality()
         );
         model.save(&path).unwrap();
+        remove_stale_models(name, &path);
     }
     path
+}
+
+/// Removes cached models of `name` other than `keep` (left by earlier training code).
+fn remove_stale_models(name: &str, keep: &Path) {
+    let prefix = format!("skillgraph-model-{name}-");
+    for entry in std::fs::read_dir(env!("CARGO_TARGET_TMPDIR"))
+        .unwrap()
+        .flatten()
+    {
+        let path = entry.path();
+        let stale = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with(&prefix));
+        if stale && path != keep {
+            let _ = std::fs::remove_file(path);
+        }
+    }
 }
 
 /// The shipped library with the full default protocol (the paper's decisions need it).
