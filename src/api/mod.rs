@@ -24,7 +24,8 @@ use tower_http::compression::CompressionLayer;
 use tower_http::limit::RequestBodyLimitLayer;
 use tower_http::request_id::{MakeRequestUuid, PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::timeout::TimeoutLayer;
-use tower_http::trace::TraceLayer;
+use tower_http::trace::{DefaultOnFailure, TraceLayer};
+use tracing::Level;
 use utoipa::openapi::response::ResponseBuilder;
 use utoipa::openapi::security::{Http, HttpAuthScheme, SecurityRequirement, SecurityScheme};
 use utoipa::openapi::{ContentBuilder, OpenApi as OpenApiDoc, Ref, RefOr};
@@ -195,7 +196,9 @@ pub fn app(service: Arc<Service>) -> Router {
             .and_then(|v| v.to_str().ok())
             .unwrap_or("-");
         tracing::info_span!("request", method = %req.method(), uri = %req.uri(), request_id = %id)
-    });
+    })
+    // 5xx are logged where they arise (with their cause); 503 while training is no failure.
+    .on_failure(DefaultOnFailure::new().level(Level::DEBUG));
     // Innermost first: metrics see the matched route; the problem mapping sees the timeout's,
     // the body limit's and a caught panic's responses.
     router

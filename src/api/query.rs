@@ -233,7 +233,7 @@ pub async fn query(
     State(state): State<AppState>,
     JsonBody(body): JsonBody<QueryRequest>,
 ) -> Result<Response, ApiError> {
-    let result = state.service.query(&body.into())?;
+    let result = state.service.query(body.into()).await?;
     let version = result.model_version.clone();
     Ok(with_version(&version, QueryResponse::from(result)))
 }

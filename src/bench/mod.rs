@@ -1,6 +1,7 @@
 //! `skillgraph bench …`: benchmarks printing one line per figure, `name value unit`.
 
 pub mod graph;
+pub mod http;
 pub mod marl;
 pub mod sim;
 
@@ -14,6 +15,8 @@ pub enum BenchCommand {
     Sim(sim::SimBenchArgs),
     /// local-MADDPG episode time, env-steps/s and updates/s.
     Marl(marl::MarlBenchArgs),
+    /// HTTP load on a spawned server: requests/s, p50/p99 latency, errors, server RSS.
+    Http(http::HttpBenchArgs),
 }
 
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
@@ -21,5 +24,6 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Graph(args) => graph::run(args),
         BenchCommand::Sim(args) => sim::run(args),
         BenchCommand::Marl(args) => marl::run(args),
+        BenchCommand::Http(args) => http::run(args),
     }
 }

@@ -2,6 +2,7 @@
 //! with atomic activation, background training runs, retrain scheduling and API tokens.
 
 pub mod auth;
+mod batching;
 mod error;
 pub mod library;
 pub mod models;
@@ -26,6 +27,7 @@ pub struct Service {
     models: ModelRegistry,
     training: Training,
     tokens: auth::TokenCache,
+    batcher: batching::QueryBatcher,
     /// Signalled on every library change; the retrain scheduler listens.
     library_changed: Arc<Notify>,
 }
@@ -41,12 +43,14 @@ impl Service {
             ))
         })?;
         let store = Store::open(&config.database_path()).await?;
+        let batcher = batching::QueryBatcher::start(config.graph.decision.clone());
         let service = Arc::new(Service {
             config,
             store,
             models: ModelRegistry::default(),
             training: Training::default(),
             tokens: auth::TokenCache::default(),
+            batcher,
             library_changed: Arc::new(Notify::new()),
         });
         service.import_library_if_new().await?;

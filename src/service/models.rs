@@ -209,11 +209,12 @@ impl Service {
         Ok(self.ready_model()?.version().to_string())
     }
 
-    /// Answers one query with the active model.
-    pub fn query(&self, query: &Query) -> Result<QueryResult, ServiceError> {
+    /// Answers one query with the active model (batched with concurrent queries).
+    pub async fn query(&self, query: Query) -> Result<QueryResult, ServiceError> {
         let model = self.ready_model()?;
-        let result = model.query(query, &self.config.graph.decision)?;
-        metrics::counter!("skillgraph_query_decisions_total", "kind" => kind_label(result.decision.kind)).increment(1);
+        let result = self.batcher.query(model, query).await?;
+        metrics::counter!("skillgraph_query_decisions_total", "kind" => kind_label(result.decision.kind))
+            .increment(1);
         Ok(result)
     }
 

@@ -1,6 +1,7 @@
 //! Training runs off the request path: one run at a time on a blocking thread, live progress and
-//! loss curve in memory (persisted every second), the new version stored and activated in one
-//! transaction; plus the retrain scheduler that follows library changes (off/immediate/debounced).
+//! loss curve in memory (persisted after the first iteration, then every second), the new
+//! version stored and activated in one transaction; plus the retrain scheduler that follows
+//! library changes (off / immediate / debounced).
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Mutex, Weak};
@@ -26,12 +27,12 @@ const INTERRUPTED_BY_RESTART: &str = "interrupted: the server stopped during tra
 
 /// Upper bounds on a requested training protocol, so one request cannot occupy the machine for
 /// days or exhaust its memory.
-const MAX_ITERATIONS: usize = 100_000;
-const MAX_STEPS_PER_ITERATION: usize = 1_000;
-const MAX_BATCH: usize = 65_536;
-const MAX_SAMPLE_COUNT: usize = 1_000;
-const MAX_WIDTH: usize = 4_096;
-const MAX_HIDDEN_LAYERS: usize = 8;
+const MAX_ITERATIONS: usize = 20_000;
+const MAX_STEPS_PER_ITERATION: usize = 100;
+const MAX_BATCH: usize = 8_192;
+const MAX_SAMPLE_COUNT: usize = 500;
+const MAX_WIDTH: usize = 1_024;
+const MAX_HIDDEN_LAYERS: usize = 6;
 
 /// Why a run was started.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -262,12 +263,13 @@ impl Service {
 
     /// The body of a run, on a blocking thread.
     fn run_training(&self, runtime: &Handle, id: i64, library: &Library, cfg: &TrainConfig) {
-        let mut persisted = Instant::now();
+        // The first iteration is written at once, later ones at most every interval.
+        let mut persisted: Option<Instant> = None;
         let result = catch_unwind(AssertUnwindSafe(|| {
             train(library, cfg, &mut |p| {
                 self.training.record(p);
-                if persisted.elapsed() >= PROGRESS_PERSIST_INTERVAL {
-                    persisted = Instant::now();
+                if persisted.is_none_or(|t| t.elapsed() >= PROGRESS_PERSIST_INTERVAL) {
+                    persisted = Some(Instant::now());
                     if let Err(e) = runtime.block_on(self.persist_progress(id)) {
                         tracing::warn!(run_id = id, error = %e, "cannot record training progress");
                     }
