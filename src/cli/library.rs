@@ -213,6 +213,14 @@ fn train_one(
         .iter()
         .find(|p| bars::check(&p.evaluation, boundary).passed)
         .map(|p| p.episode);
+    let probes: Vec<serde_json::Value> = trained
+        .probes
+        .iter()
+        .map(|p| {
+            let passed = bars::check(&p.evaluation, boundary).passed;
+            json!({ "episode": p.episode, "score": p.evaluation.score(), "bar_passed": passed })
+        })
+        .collect();
     let weights = format!("{}.safetensors", plan.name);
     let curve = format!("{}.curve.csv", plan.name);
     trained.skill.save(&dir.join(&weights))?;
@@ -225,7 +233,7 @@ fn train_one(
         "selected_episode": trained.selected_episode,
         "first_probe_passing_bar": first_pass,
         "train_seconds": trained.train_s,
-        "probes": trained.probes,
+        "probes": probes,
         "training_key": plan.key,
     });
     let mut lib = lib.lock().expect("manifest lock");
