@@ -27,6 +27,9 @@ pub struct MarlBenchArgs {
     /// Timed episodes per figure (each one 200-step episode plus 20 updates), after one warm-up.
     #[arg(long, default_value_t = 10)]
     pub episodes: usize,
+    /// Timed runs per figure; the fastest is reported (the machine is shared).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
     /// Skip the (slow) figure at the reference's adversarial network, hidden 256 × 3.
     #[arg(long)]
     pub skip_h256: bool,
@@ -49,7 +52,29 @@ struct Figures {
     rollout_steps_per_s: f64,
 }
 
-fn measure(family: &str, task: &[f64], net: NetShape, episodes: usize) -> anyhow::Result<Figures> {
+/// The fastest of `repeats` runs of [`measure_once`].
+fn measure(
+    family: &str,
+    task: &[f64],
+    net: NetShape,
+    args: &MarlBenchArgs,
+) -> anyhow::Result<Figures> {
+    let mut best: Option<Figures> = None;
+    for _ in 0..args.repeats {
+        let f = measure_once(family, task, net, args.episodes)?;
+        if best.as_ref().is_none_or(|b| f.episode_s < b.episode_s) {
+            best = Some(f);
+        }
+    }
+    best.ok_or_else(|| anyhow::anyhow!("--repeats must be at least 1"))
+}
+
+fn measure_once(
+    family: &str,
+    task: &[f64],
+    net: NetShape,
+    episodes: usize,
+) -> anyhow::Result<Figures> {
     let sim = SimConfig::from_features(&[1.0, 6.0], family, task)?;
     let mut config = TrainConfig::paper(sim.family());
     config.maddpg.actor = net;
@@ -80,13 +105,14 @@ fn measure(family: &str, task: &[f64], net: NetShape, episodes: usize) -> anyhow
     })
 }
 
-fn report(name: &str, f: &Figures, ref_episode_s: f64, ref_update_ms: f64) {
+/// Prints one figure per line; `reference` describes the reference figures compared against.
+fn report(name: &str, f: &Figures, ref_episode_s: f64, ref_update_ms: f64, reference: &str) {
     println!("marl_{name}_episode_s {:.4} s", f.episode_s);
     if let Some(cpu) = f.cpu_s {
         println!("marl_{name}_episode_cpu_s {cpu:.4} s");
     }
     println!(
-        "marl_{name}_speedup_vs_reference {:.1} x",
+        "marl_{name}_speedup_vs_reference {:.1} x ({reference}: {ref_episode_s} s/episode)",
         ref_episode_s / f.episode_s
     );
     println!(
@@ -95,7 +121,7 @@ fn report(name: &str, f: &Figures, ref_episode_s: f64, ref_update_ms: f64) {
     );
     println!("marl_{name}_updates_per_s {:.0} updates/s", f.updates_per_s);
     println!(
-        "marl_{name}_update_ms {:.2} ms (reference {ref_update_ms} ms)",
+        "marl_{name}_update_ms {:.2} ms ({reference}: {ref_update_ms} ms)",
         f.update_ms
     );
     println!(
@@ -106,43 +132,37 @@ fn report(name: &str, f: &Figures, ref_episode_s: f64, ref_update_ms: f64) {
 
 pub fn run(args: MarlBenchArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
-    let flocking = measure(
-        "flocking",
-        &[1.0, 0.0, 0.4, 3.0],
-        FLOCKING_NET,
-        args.episodes,
-    )?;
+    anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
+    let flocking = measure("flocking", &[1.0, 0.0, 0.4, 3.0], FLOCKING_NET, &args)?;
     report(
         "flocking",
         &flocking,
         REF_FLOCKING_EPISODE_S,
         REF_FLOCKING_UPDATE_MS,
+        "reference, same settings",
     );
     let adversarial_task = [1.0, 0.0, 1.0, 3.0, 0.3];
-    let adversarial = measure(
-        "adversarial",
-        &adversarial_task,
-        ADVERSARIAL_NET,
-        args.episodes,
-    )?;
+    let adversarial = measure("adversarial", &adversarial_task, ADVERSARIAL_NET, &args)?;
     report(
         "adversarial",
         &adversarial,
         REF_ADVERSARIAL_EPISODE_S,
         REF_ADVERSARIAL_UPDATE_MS,
+        "reference at its own 256 × 3 network",
     );
     if !args.skip_h256 {
         let h256 = measure(
             "adversarial",
             &adversarial_task,
             REFERENCE_ADVERSARIAL_NET,
-            args.episodes,
+            &args,
         )?;
         report(
             "adversarial_h256",
             &h256,
             REF_ADVERSARIAL_EPISODE_S,
             REF_ADVERSARIAL_UPDATE_MS,
+            "reference, same settings",
         );
     }
     let minutes = LIBRARY_SKILLS_PER_FAMILY
