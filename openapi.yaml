@@ -210,13 +210,12 @@ paths:
       summary: Starts a training run on the current library; queries keep using the active version.
       operationId: train
       requestBody:
-        description: Optional; `{}` or no body trains with the configured protocol
+        description: '`{}` trains with the configured protocol'
         content:
           application/json:
             schema:
-              oneOf:
-              - type: 'null'
-              - $ref: '#/components/schemas/TrainRequest'
+              $ref: '#/components/schemas/TrainRequest'
+        required: true
       responses:
         '202':
           description: Run started
@@ -533,7 +532,11 @@ paths:
         description: '`active` (default), `retired` or `all`.'
         required: false
         schema:
-          $ref: '#/components/schemas/StatusParam'
+          type: string
+          enum:
+          - active
+          - retired
+          - all
       - name: family
         in: query
         required: false
@@ -1218,7 +1221,7 @@ components:
     RetrainView:
       type: string
       enum:
-      - off
+      - 'off'
       - immediate
       - debounced
     RunPage:
@@ -1292,7 +1295,9 @@ components:
         library_fingerprint:
           type: string
         losses:
-          type: object
+          type:
+          - object
+          - 'null'
         model_version:
           type:
           - string
@@ -1399,7 +1404,9 @@ components:
         has_curve:
           type: boolean
         metrics:
-          type: object
+          type:
+          - object
+          - 'null'
         name:
           type: string
         obs_dim:
@@ -1463,7 +1470,9 @@ components:
       description: Body of `POST /v1/graph/train`.
       properties:
         config:
-          type: object
+          type:
+          - object
+          - 'null'
       additionalProperties: false
       example:
         config:

@@ -23,9 +23,11 @@ cleanup() {
 trap cleanup EXIT
 
 # The default architecture trained for a few iterations: the server is ready in seconds, and
-# training requests the run sends finish quickly.
+# training requests the run sends finish quickly. Reads are closed to anonymous callers so the
+# check that declared authentication is enforced applies to every /v1 route.
 "$bin" serve --listen 127.0.0.1:0 --data-dir "$data" \
-  --set 'graph.retrain="off"' --set graph.train.iterations=5 --set 'log.filter="warn"' >"$stdout" &
+  --set 'graph.retrain="off"' --set graph.train.iterations=5 --set 'log.filter="warn"' \
+  --set auth.anonymous_reads=false >"$stdout" &
 pid=$!
 
 base=""
@@ -57,7 +59,7 @@ token="$(cat "$data/operator.token")"
 version="$(schemathesis --version 2>&1 | grep -Eo '[0-9]+\.[0-9]+' | head -n1)"
 case "$version" in
   3.*)
-    args=(--base-url "$base" --checks all --data-generation-method all
+    args=(--experimental=openapi-3.1 --base-url "$base" --checks all --data-generation-method all
           --hypothesis-max-examples "$examples" --hypothesis-deadline 60000
           --hypothesis-suppress-health-check all --validate-schema true) ;;
   *)

@@ -56,3 +56,10 @@ pub fn class_features() -> Schema {
 pub fn object() -> Schema {
     ObjectBuilder::new().schema_type(Type::Object).into()
 }
+
+/// Any JSON object, or `null`.
+pub fn object_or_null() -> Schema {
+    ObjectBuilder::new()
+        .schema_type(SchemaType::Array(vec![Type::Object, Type::Null]))
+        .into()
+}

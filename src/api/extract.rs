@@ -4,7 +4,7 @@
 
 use std::marker::PhantomData;
 
-use axum::extract::{FromRequest, FromRequestParts, OptionalFromRequest, Request};
+use axum::extract::{FromRequest, FromRequestParts, Request};
 use axum::http::header;
 use axum::http::request::Parts;
 use serde::de::DeserializeOwned;
@@ -45,6 +45,22 @@ pub async fn read_body(req: Request, limit: usize) -> Result<axum::body::Bytes, 
 /// Deserialises JSON, naming the path of the offending value: syntax errors are 400, values of
 /// the wrong type or shape are 422.
 pub fn parse_json<T: DeserializeOwned>(bytes: &[u8], prefix: Option<&str>) -> Result<T, ApiError> {
+    // Every body is an object; serde would also build a struct from an array of its fields.
+    if bytes.iter().find(|b| !b.is_ascii_whitespace()) != Some(&b'{') {
+        let detail = "the body must be a JSON object".to_string();
+        return Err(
+            match serde_json::from_slice::<serde::de::IgnoredAny>(bytes) {
+                Ok(_) => ApiError::Invalid {
+                    field: prefix.unwrap_or("body").to_string(),
+                    detail,
+                },
+                Err(e) => ApiError::Malformed {
+                    field: prefix.map(str::to_string),
+                    detail: format!("invalid JSON: {e}"),
+                },
+            },
+        );
+    }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         // Segments serde cannot name (inside a malformed map) show as `?`; drop them.
@@ -105,6 +121,13 @@ impl<T: DeserializeOwned> FromRequest<AppState> for JsonBody<T> {
     type Rejection = ApiError;
 
     async fn from_request(req: Request, state: &AppState) -> Result<Self, ApiError> {
+        if req.headers().get(header::CONTENT_TYPE).is_none() {
+            let detail = "a JSON body (`content-type: application/json`) is required".into();
+            return Err(ApiError::Malformed {
+                field: None,
+                detail,
+            });
+        }
         if !is_json(&req) {
             return Err(ApiError::UnsupportedMediaType(
                 "the body must be `application/json`".into(),
@@ -112,25 +135,6 @@ impl<T: DeserializeOwned> FromRequest<AppState> for JsonBody<T> {
         }
         let bytes = read_body(req, state.service.config().limits.json_body_bytes).await?;
         parse_json(&bytes, None).map(JsonBody)
-    }
-}
-
-/// An optional JSON body: absent when the request has no body and no content type.
-impl<T: DeserializeOwned> OptionalFromRequest<AppState> for JsonBody<T> {
-    type Rejection = ApiError;
-
-    async fn from_request(req: Request, state: &AppState) -> Result<Option<Self>, ApiError> {
-        let empty = req.headers().get(header::CONTENT_TYPE).is_none()
-            && req
-                .headers()
-                .get(header::CONTENT_LENGTH)
-                .is_none_or(|v| v.as_bytes() == b"0");
-        if empty {
-            return Ok(None);
-        }
-        <JsonBody<T> as FromRequest<AppState>>::from_request(req, state)
-            .await
-            .map(Some)
     }
 }
 

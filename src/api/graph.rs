@@ -73,7 +73,7 @@ pub struct RunView {
     pub iteration: usize,
     pub iterations: usize,
     /// Mean losses of the last iteration.
-    #[schema(schema_with = super::docs::object)]
+    #[schema(schema_with = super::docs::object_or_null)]
     pub losses: Option<serde_json::Value>,
     /// Loss curve: one `{iteration, losses}` point per iteration.
     #[schema(value_type = Vec<Object>)]
@@ -175,13 +175,13 @@ pub struct GraphStatusView {
 }
 
 /// Body of `POST /v1/graph/train`.
-#[derive(Clone, Debug, Default, Deserialize, ToSchema)]
+#[derive(Clone, Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"config": {"iterations": 200, "seed": 7}}))]
 pub struct TrainRequest {
     /// Overrides of the configured training protocol (any `TrainConfig` fields).
     #[serde(default)]
-    #[schema(schema_with = super::docs::object)]
+    #[schema(schema_with = super::docs::object_or_null)]
     pub config: Option<serde_json::Value>,
 }
 
@@ -210,6 +210,7 @@ pub struct VersionPage {
 }
 
 #[derive(Clone, Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct PageParams {
     /// Page size, 1–500 (default 50).
@@ -248,7 +249,7 @@ pub async fn status(
 /// Starts a training run on the current library; queries keep using the active version.
 #[utoipa::path(
     post, path = "/v1/graph/train", tag = "graph",
-    request_body(content = Option<TrainRequest>, description = "Optional; `{}` or no body trains with the configured protocol"),
+    request_body(content = TrainRequest, description = "`{}` trains with the configured protocol"),
     responses(
         (status = 202, description = "Run started", body = TrainAccepted,
             headers(("location" = String, description = "URL of the run"))),
@@ -260,9 +261,8 @@ pub async fn status(
 pub async fn train(
     _: Authorized<Operate>,
     State(state): State<AppState>,
-    body: Option<JsonBody<TrainRequest>>,
+    JsonBody(request): JsonBody<TrainRequest>,
 ) -> Result<Response, ApiError> {
-    let request = body.map(|JsonBody(b)| b).unwrap_or_default();
     let run = state
         .service
         .start_training(Trigger::Manual, request.config)

@@ -169,9 +169,31 @@ pub fn openapi() -> OpenApiDoc {
 
 /// The OpenAPI document as YAML, as committed in `openapi.yaml`.
 pub fn openapi_yaml() -> String {
-    openapi()
+    let yaml = openapi()
         .to_yaml()
-        .expect("the OpenAPI document serialises")
+        .expect("the OpenAPI document serialises");
+    quote_yaml11_booleans(&yaml)
+}
+
+/// Quotes plain scalars that YAML 1.1 readers (PyYAML, so schemathesis) take for booleans: the
+/// emitter follows YAML 1.2, where `off` is a string, and would write `- off` bare.
+fn quote_yaml11_booleans(yaml: &str) -> String {
+    const WORDS: [&str; 8] = ["y", "n", "yes", "no", "on", "off", "Y", "N"];
+    let mut out = String::with_capacity(yaml.len());
+    for line in yaml.lines() {
+        let split = line.rfind(": ").map(|i| i + 2).or_else(|| {
+            let indent = line.len() - line.trim_start().len();
+            line[indent..].starts_with("- ").then_some(indent + 2)
+        });
+        match split {
+            Some(i) if WORDS.iter().any(|w| line[i..].eq_ignore_ascii_case(w)) => {
+                out.push_str(&format!("{}'{}'", &line[..i], &line[i..]));
+            }
+            _ => out.push_str(line),
+        }
+        out.push('\n');
+    }
+    out
 }
 
 /// The application: routes, fallback and middleware, over `service`.

@@ -75,7 +75,7 @@ pub struct SkillMetadata {
     pub act_dim: usize,
     /// Evaluation metrics of the policy (any JSON object).
     #[serde(default)]
-    #[schema(schema_with = super::docs::object)]
+    #[schema(schema_with = super::docs::object_or_null)]
     pub metrics: Option<serde_json::Map<String, serde_json::Value>>,
     #[serde(default)]
     pub provenance: Option<String>,
@@ -121,7 +121,7 @@ pub struct SkillView {
     pub status: SkillStatusView,
     /// `null` for skills listed without a trained policy.
     pub weights: Option<WeightsView>,
-    #[schema(schema_with = super::docs::object)]
+    #[schema(schema_with = super::docs::object_or_null)]
     pub metrics: Option<serde_json::Value>,
     pub has_curve: bool,
     pub provenance: Option<String>,
@@ -189,9 +189,11 @@ pub enum StatusParam {
 }
 
 #[derive(Clone, Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
 #[into_params(parameter_in = Query)]
 pub struct SkillListParams {
     /// `active` (default), `retired` or `all`.
+    #[param(inline)]
     pub status: Option<StatusParam>,
     pub family: Option<String>,
     /// Environment class name.

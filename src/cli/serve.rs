@@ -4,6 +4,7 @@
 use std::io::Write;
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::time::Duration;
 
 use clap::Args;
 use tracing_subscriber::EnvFilter;
@@ -11,6 +12,9 @@ use tracing_subscriber::EnvFilter;
 use super::InputError;
 use crate::api::Server;
 use crate::config::{Config, LogConfig, ENV_CONFIG_FILE};
+
+/// How long a stopping server waits for blocking work (a training run) before it exits.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
 
 /// Where the configuration comes from: a file, `SKILLGRAPH_*` variables and these flags, in
 /// increasing precedence.
@@ -124,6 +128,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         println!("listening on http://{addr}");
         std::io::stdout().flush()?;
         server.run(shutdown_signal()).await?;
-        Ok(())
-    })
+        anyhow::Ok(())
+    })?;
+    // A training run still going has been recorded as interrupted; do not wait for it.
+    runtime.shutdown_timeout(SHUTDOWN_GRACE);
+    Ok(())
 }

@@ -268,7 +268,9 @@ impl Service {
         let result = catch_unwind(AssertUnwindSafe(|| {
             train(library, cfg, &mut |p| {
                 self.training.record(p);
-                if persisted.is_none_or(|t| t.elapsed() >= PROGRESS_PERSIST_INTERVAL) {
+                // After shutdown the run is recorded as interrupted; nothing more to write.
+                let due = persisted.is_none_or(|t| t.elapsed() >= PROGRESS_PERSIST_INTERVAL);
+                if due && !self.store.is_closed() {
                     persisted = Some(Instant::now());
                     if let Err(e) = runtime.block_on(self.persist_progress(id)) {
                         tracing::warn!(run_id = id, error = %e, "cannot record training progress");
@@ -277,6 +279,9 @@ impl Service {
             })
         }))
         .unwrap_or_else(|_| Err(GraphError::Model("training panicked".into())));
+        if self.store.is_closed() {
+            return self.training.end();
+        }
         if let Err(e) = runtime.block_on(self.finish_training(id, result)) {
             tracing::error!(run_id = id, error = %e, "cannot record the end of a training run");
         }

@@ -85,6 +85,11 @@ impl Store {
         Ok(())
     }
 
+    /// Whether [`Store::close`] was called.
+    pub fn is_closed(&self) -> bool {
+        self.writer.is_closed()
+    }
+
     /// Closes both pools, waiting for connections in use.
     pub async fn close(&self) {
         self.reader.close().await;

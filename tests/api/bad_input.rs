@@ -9,7 +9,7 @@ use crate::helpers::{flocking_skill, skill_weights, spawn_app_with, TestApp};
 
 /// Small limits so the oversize cases stay small.
 const JSON_LIMIT: usize = 4096;
-const WEIGHTS_LIMIT: usize = 64 * 1024;
+const WEIGHTS_LIMIT: usize = 512 * 1024;
 
 fn q(task: Value) -> Value {
     json!({"environment": [1, 6], "family": "flocking", "task": task})
@@ -305,6 +305,22 @@ fn cases() -> Vec<Case> {
             Empty,
             404,
             Some("id"),
+        ),
+        case(
+            "unknown query parameter",
+            "GET",
+            "/v1/skills?colour=red",
+            Empty,
+            400,
+            None,
+        ),
+        case(
+            "training without a body",
+            "POST",
+            "/v1/graph/train",
+            Empty,
+            400,
+            None,
         ),
         case(
             "page size zero",

@@ -212,12 +212,25 @@ async fn kill_during_training_keeps_the_active_model() {
 }
 
 #[tokio::test]
-async fn sigterm_stops_the_server_gracefully() {
+async fn sigterm_stops_the_server_promptly_even_during_training() {
     let model = small_model().await;
     let dir = tempfile::tempdir().unwrap();
     let mut server = spawn_child(dir.path(), &small_library_dir(), &model, &[]);
     let client = reqwest::Client::new();
     wait_ready(&client, &server.base).await;
+    let token = std::fs::read_to_string(dir.path().join("operator.token"))
+        .unwrap()
+        .trim()
+        .to_string();
+    let r = client
+        .post(format!("{}/v1/graph/train", server.base))
+        .bearer_auth(&token)
+        .json(&serde_json::json!({}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 202);
+    let id = r.json::<Value>().await.unwrap()["run_id"].as_i64().unwrap();
     let pid = server.child.id().to_string();
     assert!(Command::new("kill")
         .args(["-TERM", &pid])
@@ -230,11 +243,23 @@ async fn sigterm_stops_the_server_gracefully() {
             break status;
         }
         assert!(
-            started.elapsed() < Duration::from_secs(30),
+            started.elapsed() < Duration::from_secs(20),
             "no exit after SIGTERM"
         );
         tokio::time::sleep(Duration::from_millis(20)).await;
     };
     assert!(status.success(), "{status}");
     check_database(dir.path()).await;
+    let store = Store::open(&dir.path().join("skillgraph.sqlite"))
+        .await
+        .unwrap();
+    let (run_status, error): (String, Option<String>) =
+        sqlx::query_as("SELECT status, error FROM training_runs WHERE id = ?1")
+            .bind(id)
+            .fetch_one(&mut *store.read().await.unwrap())
+            .await
+            .unwrap();
+    assert_eq!(run_status, "failed");
+    assert!(error.unwrap().contains("shut down"));
+    store.close().await;
 }

@@ -59,6 +59,9 @@ pub fn small_library_dir() -> PathBuf {
             .retain(|t| lib.skills.iter().any(|s| s.task == t.name));
         let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("skillgraph-small-library");
         lib.save(&dir).unwrap();
+        for file in lib.skills.iter().flat_map(|s| s.weights.iter().chain(&s.curve)) {
+            std::fs::copy(skills_dir().join(file), dir.join(file)).unwrap();
+        }
         dir
     })
     .clone()

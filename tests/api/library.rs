@@ -325,7 +325,7 @@ async fn skills_list_filters_and_pages() {
     assert_eq!(paged["items"].as_array().unwrap().len(), 2);
     assert_eq!(paged["items"][0]["name"], "floc_2_fixed");
     let unweighted: Value = app
-        .get("/v1/skills?has_weights=false&task=floc_3")
+        .get("/v1/skills?has_weights=false&task=floc_1")
         .await
         .json()
         .await
