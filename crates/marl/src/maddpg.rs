@@ -349,12 +349,11 @@ mod tests {
         let mut l = learner(2);
         let batch = random_batch(&mut ChaCha8Rng::seed_from_u64(3), 16);
         let y = l.td_targets(&batch);
-        for i in 0..batch.size {
-            let o2 = &batch.next_obs[i * OBS..(i + 1) * OBS];
+        for (i, (o2, y)) in batch.next_obs.chunks_exact(OBS).zip(&y).enumerate() {
             let a2 = l.state.target_actor.forward(o2, 1);
             let q2 = l.state.target_critic.forward(&[o2, &a2].concat(), 1)[0];
             let want = batch.rew[i] + 0.99 * q2 * (1.0 - batch.done[i]);
-            assert!((y[i] - want).abs() < 1e-5);
+            assert!((y - want).abs() < 1e-5);
         }
     }
 

@@ -40,7 +40,7 @@ impl Policy {
     /// Actions for `obs`, a row-major batch of observations; errors name what is wrong with it.
     pub fn act(&self, obs: &[f32]) -> Result<Vec<f32>, MarlError> {
         let d = self.obs_dim();
-        if obs.is_empty() || obs.len() % d != 0 {
+        if obs.is_empty() || !obs.len().is_multiple_of(d) {
             return Err(MarlError::Config(format!(
                 "observations: expected a non-empty multiple of obs_dim = {d} values, got {}",
                 obs.len()
