@@ -240,3 +240,26 @@ pub fn app(service: Arc<Service>) -> Router {
         .layer(SetRequestIdLayer::new(request_id, MakeRequestUuid))
         .with_state(state)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn yaml_11_boolean_words_are_quoted_and_other_text_is_not() {
+        let yaml = "enum:\n- off\n- immediate\nname: offset\nflag: on\ndescription: turns it off\n";
+        let quoted = quote_yaml11_booleans(yaml);
+        assert_eq!(
+            quoted,
+            "enum:\n- 'off'\n- immediate\nname: offset\nflag: 'on'\ndescription: turns it off\n"
+        );
+    }
+
+    #[test]
+    fn page_sizes_outside_1_to_500_are_invalid() {
+        assert_eq!(page(None, None).unwrap(), (DEFAULT_PAGE, 0));
+        assert!(page(Some(0), None).is_err());
+        assert!(page(Some(MAX_PAGE + 1), None).is_err());
+        assert_eq!(page(Some(7), Some(3)).unwrap(), (7, 3));
+    }
+}

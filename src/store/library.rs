@@ -87,6 +87,18 @@ pub async fn insert_task_class(conn: &mut Conn, class: &TaskClass) -> Result<(),
     Ok(())
 }
 
+/// name, environment, task, obs_dim, act_dim, weights_sha256, metrics, provenance
+type SkillRow = (
+    String,
+    String,
+    String,
+    i64,
+    i64,
+    Option<String>,
+    Option<String>,
+    Option<String>,
+);
+
 /// The active library: the schema, the active skills in insertion order and the classes they use
 /// (in insertion order). Skills with stored weights name `<skill>.safetensors` as their file, the
 /// name an export writes. `None` before the first import.
@@ -94,16 +106,7 @@ pub async fn snapshot(conn: &mut Conn) -> Result<Option<Library>, StoreError> {
     let Some(schema) = schema(&mut *conn).await? else {
         return Ok(None);
     };
-    let rows: Vec<(
-        String,
-        String,
-        String,
-        i64,
-        i64,
-        Option<String>,
-        Option<String>,
-        Option<String>,
-    )> = sqlx::query_as(
+    let rows: Vec<SkillRow> = sqlx::query_as(
         "SELECT name, environment, task, obs_dim, act_dim, weights_sha256, metrics, provenance
          FROM skills WHERE status = 'active' ORDER BY id",
     )

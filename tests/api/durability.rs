@@ -19,6 +19,9 @@ use crate::helpers::{
     wait_ready, WAIT,
 };
 
+/// name, obs_dim, act_dim, weights_sha256, weight bytes
+type SkillWeights = (String, i64, i64, Option<String>, Option<Vec<u8>>);
+
 /// Opens the database of a stopped server and checks it: integrity, and every skill whole.
 async fn check_database(data_dir: &Path) -> usize {
     let store = Store::open(&data_dir.join("skillgraph.sqlite"))
@@ -29,7 +32,7 @@ async fn check_database(data_dir: &Path) -> usize {
         "PRAGMA integrity_check"
     );
     let mut conn = store.read().await.unwrap();
-    let rows: Vec<(String, i64, i64, Option<String>, Option<Vec<u8>>)> = sqlx::query_as(
+    let rows: Vec<SkillWeights> = sqlx::query_as(
         "SELECT s.name, s.obs_dim, s.act_dim, s.weights_sha256, w.bytes FROM skills s
          LEFT JOIN weights w ON w.sha256 = s.weights_sha256 ORDER BY s.id",
     )

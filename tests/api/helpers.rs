@@ -17,7 +17,7 @@ use safetensors::Dtype;
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use skillgraph::api::Server;
-use skillgraph::config::{Config, RetrainPolicy};
+use skillgraph::config::{Config, GraphConfig, RetrainPolicy};
 use skillgraph::graph::{encoder::EncoderConfig, GraphModel, Library, TrainConfig};
 use skillgraph::service::auth::create_token;
 use skillgraph::service::Service;
@@ -59,7 +59,11 @@ pub fn small_library_dir() -> PathBuf {
             .retain(|t| lib.skills.iter().any(|s| s.task == t.name));
         let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("skillgraph-small-library");
         lib.save(&dir).unwrap();
-        for file in lib.skills.iter().flat_map(|s| s.weights.iter().chain(&s.curve)) {
+        for file in lib
+            .skills
+            .iter()
+            .flat_map(|s| s.weights.iter().chain(&s.curve))
+        {
             std::fs::copy(skills_dir().join(file), dir.join(file)).unwrap();
         }
         dir
@@ -173,14 +177,18 @@ pub async fn small_model() -> PathBuf {
 /// A configuration for a test server: free port, fresh data directory, `library_dir` with
 /// `model` imported, the tiny training protocol, retraining off.
 pub fn test_config(data_dir: &Path, library_dir: &Path, model: &Path) -> Config {
-    let mut config = Config::default();
-    config.listen = SocketAddr::from(([127, 0, 0, 1], 0));
-    config.data_dir = data_dir.to_path_buf();
-    config.library_dir = library_dir.to_path_buf();
-    config.graph.import_model = Some(model.to_path_buf());
-    config.graph.train = tiny_protocol();
-    config.graph.retrain = RetrainPolicy::Off;
-    config
+    Config {
+        listen: SocketAddr::from(([127, 0, 0, 1], 0)),
+        data_dir: data_dir.to_path_buf(),
+        library_dir: library_dir.to_path_buf(),
+        graph: GraphConfig {
+            import_model: Some(model.to_path_buf()),
+            train: tiny_protocol(),
+            retrain: RetrainPolicy::Off,
+            ..GraphConfig::default()
+        },
+        ..Config::default()
+    }
 }
 
 pub struct TestApp {
