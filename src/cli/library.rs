@@ -17,15 +17,10 @@ use crate::cli::InputError;
 use crate::graph::library::{Library, SkillEntry};
 use crate::marl::bars;
 use crate::marl::evaluate::{evaluate, EvalConfig, Evaluation};
+use crate::marl::library::{library_probe, library_sim_config};
 use crate::marl::run::{self, Probe, RunOptions};
 use crate::marl::train::{TrainConfig, Trainer, PAPER_SEED};
-use crate::sim::{Boundary, Family, SimConfig, Task};
-
-/// Probe evaluations during library training: every 100 episodes, best kept; flocking 5
-/// episodes of 500 steps, adversarial 10 (its outcomes vary more between episodes).
-const PROBE_EVERY: usize = 100;
-const PROBE_EPISODES_FLOCKING: usize = 5;
-const PROBE_EPISODES_ADVERSARIAL: usize = 10;
+use crate::sim::{Boundary, Family, SimConfig};
 
 #[derive(Debug, Subcommand)]
 pub enum LibraryCommand {
@@ -139,23 +134,14 @@ fn plans(lib: &Library, args: &LibraryTrainArgs) -> anyhow::Result<Vec<Plan>> {
             .iter()
             .map(|n| nominal(&family.features, &spec.task_ranges, n))
             .collect::<anyhow::Result<Vec<f64>>>()?;
-        let mut sim = SimConfig::from_features(&env, &family.name, &task)
+        let sim = library_sim_config(&env, &family.name, &task)
             .with_context(|| format!("skill {}", spec.name))?;
-        // Library flocking skills are trained leaderless, the reference's training config
-        // (SIM_MARL.md §7.6): with a leader the flock's order stays near 0.96 (docs/library.md).
-        if let Task::Flocking(f) = &mut sim.task {
-            f.n_leaders = 0;
-        }
         let mut config = TrainConfig::paper(sim_family);
         config.seed = args.seed;
         if let Some(episodes) = args.episodes {
             config.episodes = episodes;
         }
-        let probe_episodes = match sim_family {
-            Family::Flocking => PROBE_EPISODES_FLOCKING,
-            Family::Adversarial => PROBE_EPISODES_ADVERSARIAL,
-        };
-        let probe = Probe::new(PROBE_EVERY, probe_episodes, true);
+        let probe = library_probe(sim_family);
         let canon = serde_json::to_vec(&json!({ "config": config, "sim": sim, "probe": probe }))?;
         let key = hex::encode(Sha256::digest(canon));
         out.push(Plan {

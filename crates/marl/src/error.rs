@@ -23,6 +23,9 @@ pub enum MarlError {
     Sim(#[from] skillgraph_sim::SimError),
     #[error("render: {0}")]
     Render(#[from] skillgraph_sim::render::RenderError),
+    /// The caller stopped the run (a cancelled job).
+    #[error("training was cancelled")]
+    Cancelled,
 }
 
 impl MarlError {

@@ -94,9 +94,21 @@ fn training_meta(
 
 /// Trains until the configured episodes are done, calling `on_round` after every round.
 pub fn run(
-    mut trainer: Trainer,
+    trainer: Trainer,
     opts: &RunOptions,
     mut on_round: impl FnMut(&RoundLog),
+) -> Result<TrainedSkill, MarlError> {
+    run_while(trainer, opts, |log| {
+        on_round(log);
+        true
+    })
+}
+
+/// Like [`run`], but stops with [`MarlError::Cancelled`] as soon as `on_round` returns false.
+pub fn run_while(
+    mut trainer: Trainer,
+    opts: &RunOptions,
+    mut on_round: impl FnMut(&RoundLog) -> bool,
 ) -> Result<TrainedSkill, MarlError> {
     let started = Instant::now();
     let mut curve = Curve::default();
@@ -107,7 +119,9 @@ pub fn run(
     while !trainer.finished() {
         let before = trainer.episodes_done();
         let log = trainer.train_round()?;
-        on_round(&log);
+        if !on_round(&log) {
+            return Err(MarlError::Cancelled);
+        }
         curve.push(log);
         let (done, finished) = (trainer.episodes_done(), trainer.finished());
         if let Some(probe) = &opts.probe {

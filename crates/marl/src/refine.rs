@@ -1,0 +1,321 @@
+//! Fine-tuning ("refine", SIM_MARL.md §8.8): train a base skill further on a target environment
+//! and task under the library's conventions, or run the same training from scratch to compare.
+
+use serde_json::json;
+use sha2::{Digest, Sha256};
+use skillgraph_sim::{Family, SimConfig, Task};
+
+use crate::evaluate::{EvalConfig, Evaluation, EVAL_EPISODES};
+use crate::library::{library_probe, library_sim_config};
+use crate::run::{run_while, RunOptions, TrainedSkill};
+use crate::skill::Skill;
+use crate::train::{RoundLog, TrainConfig, Trainer, PAPER_SEED, REFINE_FRACTION};
+use crate::MarlError;
+
+/// What to refine a skill for, and how long.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefineSpec {
+    /// Environment features in schema order `(boundary, L)`, e.g. `[1.0, 6.0]` (fixed, 6 m).
+    pub environment: Vec<f64>,
+    /// `flocking` or `adversarial`.
+    pub family: String,
+    /// Task features in the family's paper order.
+    pub task: Vec<f64>,
+    /// Training episodes; `None` is [`refine_episodes`] of the family.
+    pub episodes: Option<usize>,
+    pub seed: u64,
+    /// Deterministic episodes of the final evaluation.
+    pub eval_episodes: usize,
+    /// Agents per team (`None`: the simulator's 50).
+    pub n_agents: Option<usize>,
+    /// Episode length in steps (`None`: 200); also caps the flocking evaluation episodes.
+    pub steps: Option<u32>,
+}
+
+impl RefineSpec {
+    /// The default run for a target: refine budget, [`PAPER_SEED`], [`EVAL_EPISODES`].
+    pub fn new(environment: Vec<f64>, family: impl Into<String>, task: Vec<f64>) -> Self {
+        Self {
+            environment,
+            family: family.into(),
+            task,
+            episodes: None,
+            seed: PAPER_SEED,
+            eval_episodes: EVAL_EPISODES,
+            n_agents: None,
+            steps: None,
+        }
+    }
+}
+
+/// A finished refine (or from-scratch) run.
+#[derive(Debug, Clone)]
+pub struct Refined {
+    /// The skill file (actor, critic, metadata with the base skill), as [`Skill::to_bytes`].
+    pub skill_bytes: Vec<u8>,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    /// The training curve, [`crate::curve::Curve::to_csv`].
+    pub curve_csv: String,
+    pub evaluation: Evaluation,
+    /// Evaluation, episodes, training seconds, probes and the base skill, as a JSON object.
+    pub metrics: serde_json::Value,
+    pub episodes: usize,
+    pub train_s: f64,
+}
+
+/// The default refine budget: [`REFINE_FRACTION`] of the paper's from-scratch episodes.
+pub fn refine_episodes(family: Family) -> usize {
+    ((TrainConfig::paper(family).episodes as f64 * REFINE_FRACTION).round() as usize).max(1)
+}
+
+/// Simulator, training configuration and run options of `spec`.
+fn plan(spec: &RefineSpec) -> Result<(SimConfig, TrainConfig, RunOptions), MarlError> {
+    let mut sim = library_sim_config(&spec.environment, &spec.family, &spec.task)?;
+    if let Some(n) = spec.n_agents {
+        sim.n_agents = n;
+        if let Task::Adversarial(a) = &mut sim.task {
+            a.n_red = n;
+        }
+    }
+    if let Some(steps) = spec.steps {
+        sim.episode_len = steps;
+    }
+    sim.validate()?;
+    let family = sim.family();
+    let mut config = TrainConfig::paper(family);
+    config.seed = spec.seed;
+    config.episodes = spec.episodes.unwrap_or_else(|| refine_episodes(family));
+    if config.episodes == 0 {
+        return Err(MarlError::Config("episodes must be at least 1".into()));
+    }
+    if spec.eval_episodes == 0 {
+        return Err(MarlError::Config("eval_episodes must be at least 1".into()));
+    }
+    let cap = |mut eval: EvalConfig| {
+        if let Some(steps) = spec.steps {
+            eval.flocking_steps = eval.flocking_steps.min(steps);
+        }
+        eval
+    };
+    let mut probe = library_probe(family);
+    probe.eval = cap(probe.eval);
+    let opts = RunOptions {
+        checkpoint: None,
+        eval: cap(EvalConfig {
+            episodes: spec.eval_episodes,
+            ..EvalConfig::default()
+        }),
+        probe: Some(probe),
+        provenance: None,
+    };
+    Ok((sim, config, opts))
+}
+
+/// What the metrics and the skill's provenance say about the base skill.
+fn describe_base(bytes: &[u8], skill: &Skill) -> serde_json::Value {
+    let name = skill
+        .meta
+        .training
+        .get("provenance")
+        .and_then(|p| p.get("library"))
+        .cloned();
+    json!({
+        "skill": name,
+        "sha256": hex::encode(Sha256::digest(bytes)),
+        "family": skill.meta.family,
+        "env": skill.meta.env,
+        "task": skill.meta.task,
+    })
+}
+
+fn finish(trained: TrainedSkill, base: serde_json::Value) -> Result<Refined, MarlError> {
+    let metrics = json!({
+        "evaluation": trained.evaluation,
+        "episodes": trained.episodes,
+        "selected_episode": trained.selected_episode,
+        "train_seconds": trained.train_s,
+        "probes": trained.probes,
+        "base": base,
+    });
+    Ok(Refined {
+        skill_bytes: trained.skill.to_bytes()?,
+        obs_dim: trained.skill.obs_dim(),
+        act_dim: trained.skill.act_dim(),
+        curve_csv: trained.curve.to_csv(),
+        evaluation: trained.evaluation,
+        metrics,
+        episodes: trained.episodes,
+        train_s: trained.train_s,
+    })
+}
+
+/// Fine-tunes the skill file `base` on `spec`'s target (SIM_MARL.md §8.8): its actor and critic
+/// (plus targets and Adam for a checkpoint) start the run, the replay buffer starts empty, and
+/// an actor-only base gets a fresh critic warmed up critic-only. `on_round` sees every round;
+/// returning false stops the run with [`MarlError::Cancelled`].
+pub fn fine_tune(
+    base: &[u8],
+    spec: &RefineSpec,
+    on_round: impl FnMut(&RoundLog) -> bool,
+) -> Result<Refined, MarlError> {
+    let (sim, config, mut opts) = plan(spec)?;
+    let skill = Skill::from_bytes(base)?;
+    let described = describe_base(base, &skill);
+    opts.provenance = Some(json!({ "refined_from": described }));
+    let trainer = Trainer::from_skill(sim, config, skill)?;
+    finish(run_while(trainer, &opts, on_round)?, described)
+}
+
+/// The same run as [`fine_tune`] from freshly initialised networks (the refine-vs-scratch
+/// comparison, paper Fig. 7 h and j).
+pub fn train_from_scratch(
+    spec: &RefineSpec,
+    on_round: impl FnMut(&RoundLog) -> bool,
+) -> Result<Refined, MarlError> {
+    let (sim, config, mut opts) = plan(spec)?;
+    opts.provenance = Some(json!({ "from_scratch": true }));
+    let trainer = Trainer::new(sim, config)?;
+    finish(
+        run_while(trainer, &opts, on_round)?,
+        serde_json::Value::Null,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ENV: [f64; 2] = [1.0, 6.0];
+    const FLOCKING: [f64; 4] = [1.0, 0.0, 1.0, 3.0];
+
+    /// A tiny flocking run: 4 agents, `steps` steps per episode, `episodes` episodes.
+    fn tiny(episodes: usize, steps: u32) -> RefineSpec {
+        RefineSpec {
+            episodes: Some(episodes),
+            eval_episodes: 1,
+            n_agents: Some(4),
+            steps: Some(steps),
+            ..RefineSpec::new(ENV.to_vec(), "flocking", FLOCKING.to_vec())
+        }
+    }
+
+    /// A base skill file trained briefly on `spec` from scratch.
+    fn base_bytes(spec: &RefineSpec) -> Vec<u8> {
+        train_from_scratch(spec, |_| true).unwrap().skill_bytes
+    }
+
+    #[test]
+    fn fine_tune_returns_a_loadable_skill_with_the_target_dims_and_one_curve_row_per_episode() {
+        let spec = tiny(4, 50);
+        let base = base_bytes(&tiny(1, 10));
+        let refined = fine_tune(&base, &spec, |_| true).unwrap();
+        assert_eq!((refined.obs_dim, refined.act_dim), (28, 2));
+        assert_eq!(refined.episodes, 4);
+        assert_eq!(refined.curve_csv.lines().count(), 1 + 4);
+        let skill = Skill::from_bytes(&refined.skill_bytes).unwrap();
+        assert_eq!(skill.obs_dim(), 28);
+        assert!(skill.critic.is_some());
+        assert_eq!(skill.meta.family, "flocking");
+        assert_eq!(skill.meta.env, ENV.to_vec());
+        let sha = hex::encode(Sha256::digest(&base));
+        assert_eq!(refined.metrics["base"]["sha256"], sha.as_str());
+        assert_eq!(
+            skill.meta.training["provenance"]["refined_from"]["sha256"],
+            sha.as_str()
+        );
+        assert_eq!(refined.metrics["episodes"], 4);
+    }
+
+    #[test]
+    fn fine_tune_starts_from_the_base_actor() {
+        let base = base_bytes(&tiny(1, 10));
+        // 2 episodes × 10 steps × 4 agents = 80 transitions, less than one batch of 512: no
+        // update runs, so the refined actor is the base's.
+        let refined = fine_tune(&base, &tiny(2, 10), |_| true).unwrap();
+        let (before, after) = (
+            Skill::from_bytes(&base).unwrap(),
+            Skill::from_bytes(&refined.skill_bytes).unwrap(),
+        );
+        assert_eq!(after.actor, before.actor);
+        // With updates (4 × 50 × 4 = 800 transitions) the actor moves away from it.
+        let trained = fine_tune(&base, &tiny(4, 50), |_| true).unwrap();
+        let moved = Skill::from_bytes(&trained.skill_bytes).unwrap();
+        assert_ne!(moved.actor, before.actor);
+    }
+
+    #[test]
+    fn the_same_spec_and_seed_train_the_same_actor() {
+        let spec = tiny(2, 10);
+        let a = train_from_scratch(&spec, |_| true).unwrap();
+        let b = train_from_scratch(&spec, |_| true).unwrap();
+        assert_eq!(a.skill_bytes.len(), b.skill_bytes.len());
+        assert_eq!(
+            Skill::from_bytes(&a.skill_bytes).unwrap().actor,
+            Skill::from_bytes(&b.skill_bytes).unwrap().actor
+        );
+        assert!(a.metrics["base"].is_null());
+    }
+
+    #[test]
+    fn returning_false_from_on_round_cancels_the_run() {
+        let base = base_bytes(&tiny(1, 10));
+        let mut rounds = 0;
+        let result = fine_tune(&base, &tiny(4, 10), |_| {
+            rounds += 1;
+            rounds < 2
+        });
+        assert!(matches!(result, Err(MarlError::Cancelled)), "{result:?}");
+        assert_eq!(rounds, 2);
+    }
+
+    #[test]
+    fn bad_targets_and_bases_are_rejected() {
+        let base = base_bytes(&tiny(1, 10));
+        let unknown = RefineSpec {
+            family: "formation".into(),
+            ..tiny(1, 10)
+        };
+        let err = fine_tune(&base, &unknown, |_| true).unwrap_err();
+        assert!(err.to_string().contains("formation"), "{err}");
+        let short = RefineSpec {
+            task: vec![1.0, 0.0],
+            ..tiny(1, 10)
+        };
+        let err = fine_tune(&base, &short, |_| true).unwrap_err();
+        assert!(err.to_string().contains("task"), "{err}");
+        let none = RefineSpec {
+            episodes: Some(0),
+            ..tiny(1, 10)
+        };
+        assert!(matches!(
+            fine_tune(&base, &none, |_| true),
+            Err(MarlError::Config(_))
+        ));
+        assert!(matches!(
+            fine_tune(b"not a skill", &tiny(1, 10), |_| true),
+            Err(MarlError::Safetensors(_) | MarlError::Format(_))
+        ));
+    }
+
+    #[test]
+    fn a_base_with_other_observation_dims_is_rejected() {
+        let mut sim = library_sim_config(&ENV, "flocking", &FLOCKING).unwrap();
+        sim.n_h = 4;
+        sim.n_agents = 4;
+        let trainer = Trainer::new(sim, TrainConfig::paper(Family::Flocking)).unwrap();
+        let base = trainer
+            .skill(serde_json::Value::Null, false)
+            .to_bytes()
+            .unwrap();
+        let err = fine_tune(&base, &tiny(1, 10), |_| true).unwrap_err();
+        assert!(matches!(err, MarlError::Config(_)), "{err}");
+        assert!(err.to_string().contains("20"), "{err}");
+    }
+
+    #[test]
+    fn the_default_budget_is_a_quarter_of_the_paper_episodes() {
+        assert_eq!(refine_episodes(Family::Flocking), 450);
+        assert_eq!(refine_episodes(Family::Adversarial), 300);
+    }
+}
