@@ -11,7 +11,7 @@ use crate::world::{Arena, Vec2, VelocityLimit};
 /// A leader's waypoint counts as reached within this distance, m (ref).
 const WAYPOINT_REACHED: f64 = 0.1;
 /// The corner points of the demo leader path (§7.11), inside |x|, |y| ≤ 2.3.
-const DEMO_PATH: [[f64; 2]; 8] = [
+pub const DEMO_PATH: [[f64; 2]; 8] = [
     [2.0, -1.5],
     [-1.0, -1.5],
     [-1.5, -0.8],
@@ -22,7 +22,7 @@ const DEMO_PATH: [[f64; 2]; 8] = [
     [-2.0, 1.5],
 ];
 /// Half-extent of [`DEMO_PATH`].
-const DEMO_EXTENT: f64 = 2.3;
+pub const DEMO_EXTENT: f64 = 2.3;
 
 /// The default fixed-arena leader path: the demo path's corners scaled by (h − 0.5)/2.3 so it
 /// keeps 0.5 m from the walls (§7.6 Default; the corners are not rounded).

@@ -34,6 +34,7 @@ pub mod metrics;
 pub mod neighbours;
 pub mod policy;
 pub mod render;
+pub mod scenario;
 pub mod world;
 
 pub use batch::BatchEnv;

@@ -9,3 +9,4 @@ mod observation;
 mod properties;
 mod render;
 mod rewards;
+mod scenario;
