@@ -1,12 +1,15 @@
 //! The command line: one submodule per command group. `main.rs` parses and calls [`run`].
 //! Input errors exit with code 2 and a one-line message naming the field; other failures exit 1.
 
+pub mod experiment;
 pub mod graph;
 pub mod library;
+pub mod scenario;
 pub mod serve;
 pub mod sim;
 pub mod skill;
 pub mod token;
+pub mod worker;
 
 use clap::{Parser, Subcommand};
 
@@ -51,6 +54,11 @@ pub enum Command {
         #[command(subcommand)]
         command: sim::SimCommand,
     },
+    /// The paper's three-stage demo against a running service; reports ρ_succ.
+    Scenario {
+        #[command(subcommand)]
+        command: scenario::ScenarioCommand,
+    },
     /// Train and evaluate single skills with local-MADDPG.
     Skill {
         #[command(subcommand)]
@@ -58,10 +66,17 @@ pub enum Command {
     },
     /// The HTTP service (SQLite under ./data, the /v1 API, metrics).
     Serve(serve::ServeArgs),
+    /// A refine worker: claims jobs from a service and fine-tunes their skills.
+    Worker(worker::WorkerArgs),
     /// API tokens: create one with a role.
     Token {
         #[command(subcommand)]
         command: token::TokenCommand,
+    },
+    /// The paper's experiments: refine vs from scratch.
+    Experiment {
+        #[command(subcommand)]
+        command: experiment::ExperimentCommand,
     },
     /// Benchmarks; each prints one line per figure: `name value unit`.
     Bench {
@@ -77,9 +92,12 @@ pub fn run(cli: Cli) -> i32 {
         Command::Query(command) => graph::run_query(command),
         Command::Library { command } => library::run(command),
         Command::Sim { command } => sim::run(command),
+        Command::Scenario { command } => scenario::run(command),
         Command::Skill { command } => skill::run(command),
         Command::Serve(args) => serve::run(args),
+        Command::Worker(args) => worker::run(args),
         Command::Token { command } => token::run(command),
+        Command::Experiment { command } => experiment::run(command),
         Command::Bench { command } => crate::bench::run(command),
     };
     match result {
