@@ -9,3 +9,4 @@ mod helpers;
 mod library;
 mod openapi;
 mod paper;
+mod scenario;

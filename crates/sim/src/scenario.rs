@@ -368,6 +368,7 @@ pub struct Scenario {
     stage_steps: u32,
     steps: u32,
     records: Vec<StageRecord>,
+    stage_frames: Vec<Frame>,
 }
 
 impl Scenario {
@@ -408,6 +409,7 @@ impl Scenario {
             stage_steps: 0,
             steps: 0,
             records: Vec::new(),
+            stage_frames: Vec::new(),
             cfg,
         };
         for g in 0..2 {
@@ -542,6 +544,11 @@ impl Scenario {
         &self.records
     }
 
+    /// Each finished stage's last state as a picture (see [`Scenario::frame`]).
+    pub fn stage_frames(&self) -> &[Frame] {
+        &self.stage_frames
+    }
+
     /// One step of every env of the current stage with `actions[k]` (env k's rows × 2; only its
     /// learner rows are read), then the stage transition rules. Returns the record of a stage
     /// that just ended. Does nothing once the scenario is over.
@@ -585,6 +592,7 @@ impl Scenario {
         };
         let record = self.record(end);
         self.records.push(record);
+        self.stage_frames.push(self.frame());
         match end {
             StageEnd::Encounter => self.start_fight()?,
             StageEnd::Eliminated { survivor } => self.start_survivors(survivor)?,
@@ -730,9 +738,9 @@ impl Scenario {
                 shown[r.group][r.index] = true;
             }
         }
-        for g in 0..2 {
+        for (g, shown) in shown.iter().enumerate() {
             for (i, p) in self.pos[g].iter().enumerate() {
-                if !shown[g][i] {
+                if !shown[i] {
                     frame.pos.push([p.x, p.y]);
                     frame.vel.push([0.0, 0.0]);
                     frame.team.push(g as u8);
