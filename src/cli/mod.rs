@@ -5,7 +5,6 @@ pub mod experiment;
 pub mod graph;
 pub mod library;
 pub mod scenario;
-pub mod scenario;
 pub mod serve;
 pub mod sim;
 pub mod skill;
@@ -60,11 +59,6 @@ pub enum Command {
         #[command(subcommand)]
         command: scenario::ScenarioCommand,
     },
-    /// The paper's three-stage demo against a running service; reports ρ_succ.
-    Scenario {
-        #[command(subcommand)]
-        command: scenario::ScenarioCommand,
-    },
     /// Train and evaluate single skills with local-MADDPG.
     Skill {
         #[command(subcommand)]
@@ -98,7 +92,6 @@ pub fn run(cli: Cli) -> i32 {
         Command::Query(command) => graph::run_query(command),
         Command::Library { command } => library::run(command),
         Command::Sim { command } => sim::run(command),
-        Command::Scenario { command } => scenario::run(command),
         Command::Scenario { command } => scenario::run(command),
         Command::Skill { command } => skill::run(command),
         Command::Serve(args) => serve::run(args),
