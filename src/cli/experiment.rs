@@ -155,11 +155,14 @@ fn top_skill(library: &Library, paths: &Paths, query: &QueryArgs) -> anyhow::Res
     })
 }
 
+/// A finished run and its reward per episode.
+type Run = (Refined, Vec<(f64, f64)>);
+
 /// Both runs' rewards per episode, trained side by side (one core each).
-fn train_both(base: &[u8], spec: &RefineSpec) -> anyhow::Result<[(Refined, Vec<(f64, f64)>); 2]> {
+fn train_both(base: &[u8], spec: &RefineSpec) -> anyhow::Result<[Run; 2]> {
     let bars = MultiProgress::new();
     let episodes = spec.episodes.unwrap_or(0);
-    let run = |refine: bool| -> Result<(Refined, Vec<(f64, f64)>), MarlError> {
+    let run = |refine: bool| -> Result<Run, MarlError> {
         let bar = bars.add(progress_bar(
             episodes,
             if refine { "refine " } else { "scratch" },
