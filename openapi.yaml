@@ -81,6 +81,57 @@ paths:
                 $ref: '#/components/schemas/Problem'
         default:
           $ref: '#/components/responses/Problem'
+  /v1/act:
+    post:
+      tags:
+      - query
+      summary: Actions of a selected or blended decision for a batch of observations.
+      operationId: act
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ActRequest'
+        required: true
+      responses:
+        '200':
+          description: One action row per observation row
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ActResponse'
+        '401':
+          $ref: '#/components/responses/Problem'
+        '404':
+          description: A named skill does not exist or has no weights
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid observations, weights or query (the field is named)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '503':
+          description: A query was sent and no graph model is active yet
+          headers:
+            retry-after:
+              schema:
+                type: integer
+                format: int32
+                minimum: 0
+              description: Seconds to wait
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
+      - {}
+      - bearer: []
   /v1/environments:
     get:
       tags:
@@ -353,6 +404,347 @@ paths:
           $ref: '#/components/responses/Problem'
         '404':
           description: No such version
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
+      - bearer: []
+  /v1/jobs:
+    get:
+      tags:
+      - jobs
+      summary: Refine jobs, newest first.
+      operationId: list
+      parameters:
+      - name: status
+        in: query
+        description: Only jobs in this state.
+        required: false
+        schema:
+          type: string
+          enum:
+          - queued
+          - running
+          - succeeded
+          - failed
+          - cancelled
+      - name: limit
+        in: query
+        description: Page size, 1–500 (default 50).
+        required: false
+        schema:
+          type: integer
+          minimum: 0
+      - name: offset
+        in: query
+        required: false
+        schema:
+          type: integer
+          minimum: 0
+      responses:
+        '200':
+          description: One page of jobs
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobPage'
+        '400':
+          description: Bad query parameter
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '401':
+          $ref: '#/components/responses/Problem'
+        '422':
+          description: Page size out of range
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
+      - {}
+      - bearer: []
+  /v1/jobs/claim:
+    post:
+      tags:
+      - jobs
+      summary: 'Worker protocol: leases the oldest queued job (204 when there is none).'
+      operationId: claim
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ClaimRequest'
+        required: true
+      responses:
+        '200':
+          description: A job and its lease
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ClaimResponse'
+        '204':
+          description: No job is queued
+        '401':
+          $ref: '#/components/responses/Problem'
+        '403':
+          $ref: '#/components/responses/Problem'
+        '422':
+          description: Invalid worker name
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
+      - bearer: []
+  /v1/jobs/{id}:
+    get:
+      tags:
+      - jobs
+      summary: 'One job: status, lease, progress and the reward curve so far.'
+      operationId: get
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: integer
+          format: int64
+      responses:
+        '200':
+          description: The job
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobView'
+        '401':
+          $ref: '#/components/responses/Problem'
+        '404':
+          description: No such job
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
+      - {}
+      - bearer: []
+  /v1/jobs/{id}/cancel:
+    post:
+      tags:
+      - jobs
+      summary: Cancels a queued or running job; its worker stops at the next heartbeat. Idempotent.
+      operationId: cancel
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: integer
+          format: int64
+      responses:
+        '200':
+          description: The cancelled job
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobView'
+        '401':
+          $ref: '#/components/responses/Problem'
+        '403':
+          $ref: '#/components/responses/Problem'
+        '404':
+          description: No such job
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: The job has finished
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
+      - bearer: []
+  /v1/jobs/{id}/complete:
+    post:
+      tags:
+      - jobs
+      summary: |-
+        Worker protocol: delivers the fine-tuned skill; it joins the library and the job succeeds in
+        one transaction. Repeating a completion with the same lease returns the same result.
+      operationId: complete
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: integer
+          format: int64
+      requestBody:
+        content:
+          multipart/form-data:
+            schema:
+              $ref: '#/components/schemas/CompletionForm'
+        required: true
+      responses:
+        '200':
+          description: The job and the skill it added
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CompletionResponse'
+        '401':
+          $ref: '#/components/responses/Problem'
+        '403':
+          $ref: '#/components/responses/Problem'
+        '404':
+          description: No such job
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: The lease is no longer valid, or the job is not running
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '413':
+          description: Body over the size limit
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '415':
+          description: Not multipart/form-data
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid result or weights (the field is named)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
+      - bearer: []
+  /v1/jobs/{id}/fail:
+    post:
+      tags:
+      - jobs
+      summary: 'Worker protocol: records why the job could not be finished. Idempotent.'
+      operationId: fail
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: integer
+          format: int64
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/FailRequest'
+        required: true
+      responses:
+        '200':
+          description: The failed job
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/JobView'
+        '401':
+          $ref: '#/components/responses/Problem'
+        '403':
+          $ref: '#/components/responses/Problem'
+        '404':
+          description: No such job
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: The lease is no longer valid, or the job has succeeded
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Empty or overlong reason
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
+      - bearer: []
+  /v1/jobs/{id}/heartbeat:
+    post:
+      tags:
+      - jobs
+      summary: 'Worker protocol: extends the lease and records progress.'
+      operationId: heartbeat
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: integer
+          format: int64
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/HeartbeatRequest'
+        required: true
+      responses:
+        '200':
+          description: 'Lease extended (or the job was cancelled: `continue` is false)'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/HeartbeatResponse'
+        '401':
+          $ref: '#/components/responses/Problem'
+        '403':
+          $ref: '#/components/responses/Problem'
+        '404':
+          description: No such job
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: The lease is no longer valid, or the job has finished
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid progress
           content:
             application/problem+json:
               schema:
@@ -827,6 +1219,110 @@ paths:
       - bearer: []
 components:
   schemas:
+    ActDecision:
+      type: object
+      description: 'Which skills act: a query decides, or the caller names them.'
+      required:
+      - skills
+      properties:
+        skills:
+          type: array
+          items:
+            $ref: '#/components/schemas/MemberView'
+          description: The skills and their weights (summing to 1), e.g. a blend decision's `skills`.
+      additionalProperties: false
+    ActRequest:
+      type: object
+      description: 'Body of `POST /v1/act`: `observations` and exactly one of `query` and `decision`.'
+      required:
+      - observations
+      properties:
+        decision:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/ActDecision'
+        observations:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+          description: |-
+            One observation row per agent, each of the skills' observation size (28 for the paper's
+            families, laid out as the simulator does).
+        query:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/QueryRequest'
+            description: 'Answer this query and act with its decision (for `refine`: the base skill).'
+      additionalProperties: false
+      example:
+        decision:
+          skills:
+          - skill: floc_3_fixed
+            weight: 1.0
+        observations:
+        - - 0.1
+          - 0.0
+          - 0.2
+          - -0.1
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+          - 0.0
+    ActResponse:
+      type: object
+      required:
+      - actions
+      - skills
+      - obs_dim
+      - act_dim
+      properties:
+        act_dim:
+          type: integer
+          minimum: 0
+        actions:
+          type: array
+          items:
+            type: array
+            items:
+              type: number
+              format: double
+          description: One action row per observation row.
+        obs_dim:
+          type: integer
+          minimum: 0
+        query:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/QueryResponse'
+            description: The query's answer when the request carried a query.
+        skills:
+          type: array
+          items:
+            $ref: '#/components/schemas/MemberView'
+          description: The skills that acted and their weights.
     BatchRequest:
       type: object
       description: A batch of queries, answered by one model version.
@@ -851,6 +1347,71 @@ components:
           type: array
           items:
             $ref: '#/components/schemas/QueryResponse'
+    ClaimRequest:
+      type: object
+      description: Body of `POST /v1/jobs/claim`.
+      required:
+      - worker
+      properties:
+        worker:
+          type: string
+          description: A name for the claiming worker (shown as the lease owner).
+      additionalProperties: false
+      example:
+        worker: host-1/worker-0
+    ClaimResponse:
+      type: object
+      description: A job leased to the caller.
+      required:
+      - job
+      - lease_token
+      - lease_seconds
+      - base_weights
+      properties:
+        base_weights:
+          type: string
+          description: Where to download the base skill's weights.
+        job:
+          $ref: '#/components/schemas/JobView'
+        lease_seconds:
+          type: number
+          format: double
+          description: Send a heartbeat at least this often to keep the lease.
+        lease_token:
+          type: string
+          description: Present it with every heartbeat, completion or failure of this job.
+    CompletionForm:
+      type: object
+      description: The multipart body of `POST /v1/jobs/{id}/complete`.
+      required:
+      - result
+      - weights
+      properties:
+        curve:
+          type:
+          - string
+          - 'null'
+          description: Fine-tuning reward curve as CSV.
+        result:
+          type: string
+          description: 'JSON: [`CompletionResult`].'
+          contentMediaType: application/json
+        weights:
+          type: string
+          format: binary
+          description: Safetensors skill file (actor and critic) with the base skill's dimensions.
+          contentMediaType: application/octet-stream
+    CompletionResponse:
+      type: object
+      required:
+      - job
+      - skill
+      properties:
+        job:
+          $ref: '#/components/schemas/JobView'
+        skill:
+          $ref: '#/components/schemas/SkillView'
+          description: The skill the job added to the library.
     DecisionKindView:
       type: string
       enum:
@@ -917,6 +1478,19 @@ components:
           format: double
         skill:
           type: string
+    FailRequest:
+      type: object
+      description: Body of `POST /v1/jobs/{id}/fail`.
+      required:
+      - lease_token
+      - reason
+      properties:
+        lease_token:
+          type: string
+        reason:
+          type: string
+          description: Why the job could not be finished.
+      additionalProperties: false
     FamilyView:
       type: object
       description: A task family and its ordered features (the positional vector order).
@@ -1020,6 +1594,151 @@ components:
         status:
           type: string
           description: Always `ok`.
+    HeartbeatRequest:
+      type: object
+      description: Body of `POST /v1/jobs/{id}/heartbeat`.
+      required:
+      - lease_token
+      - progress
+      properties:
+        lease_token:
+          type: string
+        progress:
+          type: object
+      additionalProperties: false
+      example:
+        lease_token: sg_…
+        progress:
+          episode: 40
+          episodes: 450
+          reward: -12.5
+    HeartbeatResponse:
+      type: object
+      required:
+      - job
+      - continue
+      properties:
+        continue:
+          type: boolean
+          description: '`false` once the job was cancelled: stop working on it.'
+        job:
+          $ref: '#/components/schemas/JobView'
+    JobPage:
+      type: object
+      required:
+      - items
+      - total
+      - limit
+      - offset
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/JobView'
+        limit:
+          type: integer
+          minimum: 0
+        offset:
+          type: integer
+          minimum: 0
+        total:
+          type: integer
+          minimum: 0
+    JobRefView:
+      type: object
+      description: The refine job a `refine` decision queued (or reused).
+      required:
+      - id
+      - status
+      - href
+      properties:
+        href:
+          type: string
+          description: Where to follow it.
+        id:
+          type: integer
+          format: int64
+        status:
+          $ref: '#/components/schemas/JobStatusView'
+    JobStatusView:
+      type: string
+      enum:
+      - queued
+      - running
+      - succeeded
+      - failed
+      - cancelled
+    JobView:
+      type: object
+      description: 'A refine job: fine-tune `base_skill` on the queried environment and task.'
+      required:
+      - id
+      - status
+      - base_skill
+      - family
+      - environment
+      - task
+      - episodes
+      - attempts
+      - created_at
+      - updated_at
+      properties:
+        attempts:
+          type: integer
+          format: int32
+          description: Times a worker has claimed it.
+          minimum: 0
+        base_skill:
+          type: string
+        created_at:
+          type: string
+        environment:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Target environment features in schema order.
+        episodes:
+          type: integer
+          description: Episode budget of the fine-tuning.
+          minimum: 0
+        error:
+          type:
+          - string
+          - 'null'
+        family:
+          type: string
+        id:
+          type: integer
+          format: int64
+        lease_expires_at:
+          type:
+          - string
+          - 'null'
+        lease_owner:
+          type:
+          - string
+          - 'null'
+          description: The worker holding the lease.
+        progress:
+          type:
+          - object
+          - 'null'
+        result_skill:
+          type:
+          - string
+          - 'null'
+          description: The skill the job added.
+        status:
+          $ref: '#/components/schemas/JobStatusView'
+        task:
+          type: array
+          items:
+            type: number
+            format: double
+          description: Target task features in the family's order.
+        updated_at:
+          type: string
     MemberView:
       type: object
       required:
@@ -1179,6 +1898,13 @@ components:
       properties:
         decision:
           $ref: '#/components/schemas/DecisionView'
+        job:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/JobRefView'
+            description: |-
+              For a `refine` decision: the fine-tuning job (use `decision.skills`, the base skill,
+              meanwhile); `null` otherwise.
         model_version:
           type: string
           description: The graph model version that answered.
@@ -1551,5 +2277,7 @@ tags:
   description: Feature schema and classes
 - name: graph
   description: 'Graph model: training runs, versions, activation'
+- name: jobs
+  description: Refine jobs and the worker protocol
 - name: operations
   description: Probes, metrics and this document

@@ -27,6 +27,7 @@ pub struct Config {
     pub auth: AuthConfig,
     pub limits: Limits,
     pub graph: GraphConfig,
+    pub jobs: JobsConfig,
 }
 
 impl Default for Config {
@@ -39,6 +40,7 @@ impl Default for Config {
             auth: AuthConfig::default(),
             limits: Limits::default(),
             graph: GraphConfig::default(),
+            jobs: JobsConfig::default(),
         }
     }
 }
@@ -140,6 +142,41 @@ impl Default for GraphConfig {
             import_model: None,
             retrain: RetrainPolicy::Debounced,
             retrain_debounce_seconds: 10.0,
+        }
+    }
+}
+
+/// Refine jobs and the workers that run them (SPEC §6).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct JobsConfig {
+    /// A refine decision enqueues a job (or reuses the open one for the same query).
+    pub enqueue_on_refine: bool,
+    /// Workers `serve` runs in-process (0: only external `skillgraph worker` processes).
+    pub workers: usize,
+    /// A claimed job goes back to the queue when its worker has not sent a heartbeat for this long.
+    pub lease_seconds: f64,
+    /// A job whose lease expired this many times fails instead of going back to the queue.
+    pub max_attempts: u32,
+    /// Episodes of a refine job; `None`: 25 % of the family's from-scratch episodes (SIM_MARL.md §8.8).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub episodes: Option<usize>,
+    /// Retrain the graph as soon as a job has added its skill (otherwise `graph.retrain` decides).
+    pub retrain_on_complete: bool,
+    /// How often an idle worker asks for a job.
+    pub poll_seconds: f64,
+}
+
+impl Default for JobsConfig {
+    fn default() -> Self {
+        JobsConfig {
+            enqueue_on_refine: true,
+            workers: 1,
+            lease_seconds: 60.0,
+            max_attempts: 3,
+            episodes: None,
+            retrain_on_complete: true,
+            poll_seconds: 2.0,
         }
     }
 }
@@ -276,6 +313,18 @@ impl Config {
             .validate()
             .map_err(|e| format!("graph.decision.{e}"))?;
         g.train.validate().map_err(|e| format!("graph.train.{e}"))?;
+        let j = &self.jobs;
+        for (name, value) in [
+            ("lease_seconds", j.lease_seconds),
+            ("poll_seconds", j.poll_seconds),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(format!("jobs.{name} must be a positive number"));
+            }
+        }
+        if j.max_attempts == 0 || j.episodes == Some(0) {
+            return Err("jobs.max_attempts and jobs.episodes must be at least 1".into());
+        }
         Ok(())
     }
 

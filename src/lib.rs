@@ -11,3 +11,4 @@ pub mod cli;
 pub mod config;
 pub mod service;
 pub mod store;
+pub mod worker;

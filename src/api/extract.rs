@@ -170,6 +170,8 @@ pub struct Read;
 pub struct Query;
 /// Routes that change the library or the graph.
 pub struct Operate;
+/// The worker protocol.
+pub struct Work;
 
 impl Need for Read {
     const PERMISSION: Permission = Permission::Read;
@@ -179,6 +181,9 @@ impl Need for Query {
 }
 impl Need for Operate {
     const PERMISSION: Permission = Permission::Operate;
+}
+impl Need for Work {
+    const PERMISSION: Permission = Permission::Work;
 }
 
 /// A caller allowed to use a route needing `N`: a known bearer token with a role that grants

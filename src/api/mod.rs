@@ -2,10 +2,12 @@
 //! body limit, timeout, compression, problem bodies, metrics) and the OpenAPI document, which is
 //! generated from the same route list so the two cannot drift.
 
+pub mod act;
 pub mod docs;
 pub mod extract;
 pub mod graph;
 pub mod health;
+pub mod jobs;
 pub mod metrics;
 pub mod problem;
 pub mod query;
@@ -81,6 +83,7 @@ fn page(limit: Option<usize>, offset: Option<usize>) -> Result<(usize, usize), A
         (name = "skills", description = "The skill library"),
         (name = "schema", description = "Feature schema and classes"),
         (name = "graph", description = "Graph model: training runs, versions, activation"),
+        (name = "jobs", description = "Refine jobs and the worker protocol"),
         (name = "operations", description = "Probes, metrics and this document"),
     )
 )]
@@ -95,6 +98,7 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(health::openapi))
         .routes(routes!(query::query))
         .routes(routes!(query::query_batch))
+        .routes(routes!(act::act))
         .routes(routes!(schema::get_schema))
         .routes(routes!(schema::add_family))
         .routes(routes!(schema::environments))
@@ -111,6 +115,13 @@ fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(graph::versions))
         .routes(routes!(graph::version))
         .routes(routes!(graph::activate))
+        .routes(routes!(jobs::list))
+        .routes(routes!(jobs::get))
+        .routes(routes!(jobs::cancel))
+        .routes(routes!(jobs::claim))
+        .routes(routes!(jobs::heartbeat))
+        .routes(routes!(jobs::complete))
+        .routes(routes!(jobs::fail))
 }
 
 /// Adds what every operation shares: the bearer scheme, the problem response for 401 (all of

@@ -14,8 +14,10 @@ use skillgraph_graph::{DecisionKind, Query, QueryResult};
 use utoipa::ToSchema;
 
 use super::extract::{self, Authorized, JsonBody};
+use super::jobs::JobStatusView;
 use super::problem::{ApiError, Problem};
 use super::AppState;
+use crate::service::jobs::Answer;
 
 /// Response header naming the model version that answered.
 pub const MODEL_VERSION_HEADER: &str = "x-model-version";
@@ -127,6 +129,15 @@ pub struct DecisionView {
     pub reason: String,
 }
 
+/// The refine job a `refine` decision queued (or reused).
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct JobRefView {
+    pub id: i64,
+    pub status: JobStatusView,
+    /// Where to follow it.
+    pub href: String,
+}
+
 /// The answer to one query.
 #[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
 pub struct QueryResponse {
@@ -135,15 +146,19 @@ pub struct QueryResponse {
     /// Skills by score, best first.
     pub ranking: Vec<RankedSkillView>,
     pub decision: DecisionView,
+    /// For a `refine` decision: the fine-tuning job (use `decision.skills`, the base skill,
+    /// meanwhile); `null` otherwise.
+    pub job: Option<JobRefView>,
 }
 
-impl From<QueryResult> for QueryResponse {
-    fn from(r: QueryResult) -> QueryResponse {
+impl From<Answer> for QueryResponse {
+    fn from(a: Answer) -> QueryResponse {
+        let Answer { result, job } = a;
         let QueryResult {
             model_version,
             ranking,
             decision,
-        } = r;
+        } = result;
         let Decision {
             kind,
             skills,
@@ -196,6 +211,11 @@ impl From<QueryResult> for QueryResponse {
                 base,
                 reason,
             },
+            job: job.map(|j| JobRefView {
+                id: j.id,
+                status: j.status.into(),
+                href: format!("/v1/jobs/{}", j.id),
+            }),
         }
     }
 }
@@ -207,7 +227,7 @@ pub struct BatchResponse {
     pub results: Vec<QueryResponse>,
 }
 
-fn with_version(version: &str, body: impl Serialize) -> Response {
+pub(super) fn with_version(version: &str, body: impl Serialize) -> Response {
     let mut response = Json(body).into_response();
     if let Ok(v) = HeaderValue::from_str(version) {
         response.headers_mut().insert(MODEL_VERSION_HEADER, v);
@@ -233,9 +253,9 @@ pub async fn query(
     State(state): State<AppState>,
     JsonBody(body): JsonBody<QueryRequest>,
 ) -> Result<Response, ApiError> {
-    let result = state.service.query(body.into()).await?;
-    let version = result.model_version.clone();
-    Ok(with_version(&version, QueryResponse::from(result)))
+    let answer = state.service.query(body.into()).await?;
+    let version = answer.result.model_version.clone();
+    Ok(with_version(&version, QueryResponse::from(answer)))
 }
 
 /// Answers many queries with one model version (encoders run once for the whole batch).
@@ -272,7 +292,7 @@ pub async fn query_batch(
         .await?;
     let model_version = results
         .first()
-        .map(|r| r.model_version.clone())
+        .map(|r| r.result.model_version.clone())
         .unwrap_or_default();
     let results = results.into_iter().map(QueryResponse::from).collect();
     Ok(with_version(

@@ -2,14 +2,18 @@
 //! until the shutdown future resolves (in-flight requests finish first).
 
 use std::future::Future;
-use std::net::SocketAddr;
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr};
 use std::sync::Arc;
+use std::time::Duration;
 
 use axum::Router;
 use tokio::net::TcpListener;
+use tokio::sync::watch;
 
 use crate::config::Config;
 use crate::service::{Service, ServiceError};
+use crate::store::tokens::Role;
+use crate::worker::WorkerOptions;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ServerError {
@@ -62,10 +66,49 @@ impl Server {
         self,
         shutdown: impl Future<Output = ()> + Send + 'static,
     ) -> Result<(), ServerError> {
+        let (stop_workers, stopped) = watch::channel(false);
+        let workers = self.spawn_workers(stopped);
+        let stop = async move {
+            shutdown.await;
+            let _ = stop_workers.send(true);
+        };
         axum::serve(self.listener, self.app)
-            .with_graceful_shutdown(shutdown)
+            .with_graceful_shutdown(stop)
             .await?;
+        for w in workers {
+            let _ = w.await;
+        }
         self.service.shutdown().await;
         Ok(())
+    }
+
+    /// Starts the configured number of embedded workers, which use the HTTP API like external
+    /// ones (with a token that lives as long as the process).
+    fn spawn_workers(&self, stop: watch::Receiver<bool>) -> Vec<tokio::task::JoinHandle<()>> {
+        let n = self.service.config().jobs.workers;
+        let mut addr = self.local_addr();
+        if addr.ip().is_unspecified() {
+            addr.set_ip(match addr.ip() {
+                IpAddr::V4(_) => IpAddr::V4(Ipv4Addr::LOCALHOST),
+                IpAddr::V6(_) => IpAddr::V6(Ipv6Addr::LOCALHOST),
+            });
+        }
+        (0..n)
+            .map(|i| {
+                let token = self.service.ephemeral_token(Role::Worker);
+                let mut options = WorkerOptions::new(
+                    format!("http://{addr}"),
+                    Some(token),
+                    format!("embedded-{i}"),
+                );
+                options.poll = Duration::from_secs_f64(self.service.config().jobs.poll_seconds);
+                let stop = stop.clone();
+                tokio::spawn(async move {
+                    if let Err(e) = crate::worker::run(options, stop).await {
+                        tracing::error!(error = %e, "embedded worker stopped");
+                    }
+                })
+            })
+            .collect()
     }
 }

@@ -206,26 +206,13 @@ pub struct SkillListParams {
     pub offset: Option<usize>,
 }
 
-/// Uploads a skill: metadata, safetensors weights (shape-checked against obs/act dims) and an
-/// optional reward curve, stored in one transaction.
-#[utoipa::path(
-    post, path = "/v1/skills", tag = "skills",
-    request_body(content = SkillUploadForm, content_type = "multipart/form-data"),
-    responses(
-        (status = 201, description = "The stored skill", body = SkillView,
-            headers(("location" = String, description = "URL of the new skill"))),
-        (status = 409, description = "A skill or class with this name exists", body = Problem, content_type = "application/problem+json"),
-        (status = 413, description = "Body over the size limit", body = Problem, content_type = "application/problem+json"),
-        (status = 415, description = "Not multipart/form-data", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Invalid metadata or weights (the field is named)", body = Problem, content_type = "application/problem+json"),
-    ),
-    security(("bearer" = []))
-)]
-pub async fn upload(
-    _: Authorized<Operate>,
-    State(state): State<AppState>,
+/// Reads a `multipart/form-data` body whose parts may only be the `allowed` names, each at
+/// most once.
+pub(super) async fn read_multipart(
     req: Request,
-) -> Result<Response, ApiError> {
+    state: &AppState,
+    allowed: &[&'static str],
+) -> Result<BTreeMap<&'static str, axum::body::Bytes>, ApiError> {
     let multipart_type = req
         .headers()
         .get(header::CONTENT_TYPE)
@@ -247,31 +234,55 @@ pub async fn upload(
         }
     };
     let mut multipart =
-        Multipart::from_request(req, &state)
+        Multipart::from_request(req, state)
             .await
             .map_err(|e| ApiError::Malformed {
                 field: None,
                 detail: e.body_text(),
             })?;
-    let (mut metadata, mut weights, mut curve) = (None, None, None);
+    let mut parts = BTreeMap::new();
     while let Some(field) = multipart.next_field().await.map_err(part_error)? {
         let name = field.name().unwrap_or_default().to_string();
-        let bytes = field.bytes().await.map_err(part_error)?;
-        let slot = match name.as_str() {
-            "metadata" => &mut metadata,
-            "weights" => &mut weights,
-            "curve" => &mut curve,
-            other => {
-                return Err(ApiError::invalid(
-                    other,
-                    "unexpected part (expected metadata, weights, curve)",
-                ))
-            }
+        let Some(slot) = allowed.iter().find(|a| **a == name) else {
+            return Err(ApiError::invalid(
+                &name,
+                format!("unexpected part (expected {})", allowed.join(", ")),
+            ));
         };
-        if slot.replace(bytes).is_some() {
+        let bytes = field.bytes().await.map_err(part_error)?;
+        if parts.insert(*slot, bytes).is_some() {
             return Err(ApiError::invalid(&name, "part given twice"));
         }
     }
+    Ok(parts)
+}
+
+/// Uploads a skill: metadata, safetensors weights (shape-checked against obs/act dims) and an
+/// optional reward curve, stored in one transaction.
+#[utoipa::path(
+    post, path = "/v1/skills", tag = "skills",
+    request_body(content = SkillUploadForm, content_type = "multipart/form-data"),
+    responses(
+        (status = 201, description = "The stored skill", body = SkillView,
+            headers(("location" = String, description = "URL of the new skill"))),
+        (status = 409, description = "A skill or class with this name exists", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body over the size limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not multipart/form-data", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid metadata or weights (the field is named)", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn upload(
+    _: Authorized<Operate>,
+    State(state): State<AppState>,
+    req: Request,
+) -> Result<Response, ApiError> {
+    let mut parts = read_multipart(req, &state, &["metadata", "weights", "curve"]).await?;
+    let (metadata, weights, curve) = (
+        parts.remove("metadata"),
+        parts.remove("weights"),
+        parts.remove("curve"),
+    );
     let metadata = metadata.ok_or_else(|| ApiError::invalid("metadata", "missing part"))?;
     let meta: SkillMetadata = parse_json(&metadata, Some("metadata"))?;
     let weights = weights.ok_or_else(|| ApiError::invalid("weights", "missing part"))?;

@@ -27,8 +27,11 @@ pub enum Permission {
     Read,
     /// `POST /v1/query` and `/v1/query/batch`.
     Query,
-    /// Change the library or the graph: upload/retire skills, add families, train, activate.
+    /// Change the library or the graph: upload/retire skills, add families, train, activate,
+    /// cancel jobs.
     Operate,
+    /// The worker protocol: claim, heartbeat, complete and fail refine jobs.
+    Work,
 }
 
 /// Whether a caller with `role` (`None`: no token) may do `permission`.
@@ -36,6 +39,7 @@ pub fn allows(role: Option<Role>, permission: Permission, anonymous_reads: bool)
     match (role, permission) {
         (Some(Role::Operator), _) => true,
         (Some(Role::Query | Role::Worker), Permission::Read | Permission::Query) => true,
+        (Some(Role::Worker), Permission::Work) => true,
         (None, Permission::Read | Permission::Query) => anonymous_reads,
         _ => false,
     }
@@ -80,6 +84,17 @@ fn write_secret(path: &std::path::Path, secret: &str) -> std::io::Result<()> {
 }
 
 impl Service {
+    /// A token valid until the process ends, never stored (embedded workers use one).
+    pub fn ephemeral_token(&self, role: Role) -> String {
+        let token = generate_token();
+        self.tokens
+            .known
+            .write()
+            .expect("token cache lock")
+            .insert(hash_token(&token), role);
+        token
+    }
+
     /// The role of a bearer token, or `None` for an unknown one.
     pub async fn authenticate(&self, token: &str) -> Result<Option<Role>, ServiceError> {
         let hash = hash_token(token);
@@ -145,6 +160,10 @@ mod tests {
         assert!(allows(Some(Role::Query), Query, false));
         assert!(!allows(Some(Role::Query), Operate, true));
         assert!(!allows(Some(Role::Worker), Operate, true));
+        assert!(allows(Some(Role::Worker), Work, false));
+        assert!(allows(Some(Role::Operator), Work, false));
+        assert!(!allows(Some(Role::Query), Work, true));
+        assert!(!allows(None, Work, true));
         assert!(allows(None, Read, true) && allows(None, Query, true));
         assert!(!allows(None, Read, false));
         assert!(!allows(None, Operate, true));

@@ -294,7 +294,23 @@ impl Service {
             self.config.limits.weights_bytes,
         )?;
         let mut tx = self.store.begin().await?;
-        if skill_rows::get(&mut tx, &upload.name).await?.is_some() {
+        let record = self.insert_skill(&mut tx, &upload, &info.sha256).await?;
+        crate::store::commit(tx).await?;
+        tracing::info!(skill = %upload.name, sha256 = %info.sha256, "skill uploaded");
+        self.library_changed.notify_one();
+        Ok(record)
+    }
+
+    /// Inserts a checked skill (weights with SHA-256 `sha256`) and its new classes inside `tx`,
+    /// after validating the whole library with it.
+    pub(super) async fn insert_skill(
+        &self,
+        tx: &mut Conn,
+        upload: &SkillUpload,
+        sha256: &str,
+    ) -> Result<SkillRecord, ServiceError> {
+        check_skill_name(&upload.name)?;
+        if skill_rows::get(&mut *tx, &upload.name).await?.is_some() {
             return Err(ServiceError::conflict(
                 "name",
                 format!(
@@ -303,11 +319,11 @@ impl Service {
                 ),
             ));
         }
-        let mut library = lib_rows::snapshot(&mut tx)
+        let mut library = lib_rows::snapshot(&mut *tx)
             .await?
             .ok_or_else(|| ServiceError::Internal("no library".into()))?;
         let env = match &upload.environment {
-            EnvRef::Named(name) => lib_rows::env_classes(&mut tx)
+            EnvRef::Named(name) => lib_rows::env_classes(&mut *tx)
                 .await?
                 .into_iter()
                 .find(|c| &c.name == name)
@@ -323,7 +339,7 @@ impl Service {
             },
         };
         let task = match &upload.task {
-            TaskRef::Named(name) => lib_rows::task_classes(&mut tx)
+            TaskRef::Named(name) => lib_rows::task_classes(&mut *tx)
                 .await?
                 .into_iter()
                 .find(|c| &c.name == name)
@@ -360,47 +376,43 @@ impl Service {
         library
             .resolve()
             .map_err(|e| upload_field(e, &upload.name, &env.name, &task.name))?;
-        ensure_env_class(&mut tx, &env, "environment.name").await?;
-        ensure_task_class(&mut tx, &task, "task.name").await?;
+        ensure_env_class(&mut *tx, &env, "environment.name").await?;
+        ensure_task_class(&mut *tx, &task, "task.name").await?;
         let new = NewSkill {
             name: &upload.name,
             environment: &env.name,
             task: &task.name,
             obs_dim: upload.obs_dim,
             act_dim: upload.act_dim,
-            weights: Some((&info.sha256, &upload.weights)),
+            weights: Some((sha256, &upload.weights)),
             metrics: upload.metrics.as_ref(),
             curve: upload.curve.as_deref(),
             provenance: upload.provenance.as_deref(),
         };
-        skill_rows::insert(&mut tx, &new).await?;
-        let record = skill_rows::get(&mut tx, &upload.name)
+        skill_rows::insert(&mut *tx, &new).await?;
+        skill_rows::get(&mut *tx, &upload.name)
             .await?
-            .ok_or_else(|| ServiceError::not_found("skill", &upload.name))?;
-        crate::store::commit(tx).await?;
-        tracing::info!(skill = %upload.name, sha256 = %info.sha256, "skill uploaded");
-        self.library_changed.notify_one();
-        Ok(record)
+            .ok_or_else(|| ServiceError::not_found("skill", &upload.name))
     }
 
     /// Retires a skill: it leaves the library (and the graph at the next retrain) but keeps its
     /// name, weights and history. Retiring a retired skill changes nothing.
     pub async fn retire_skill(&self, name: &str) -> Result<SkillRecord, ServiceError> {
         let mut tx = self.store.begin().await?;
-        let skill = skill_rows::get(&mut tx, name)
+        let skill = skill_rows::get(&mut *tx, name)
             .await?
             .ok_or_else(|| ServiceError::not_found("skill", name))?;
         if skill.status == SkillStatus::Retired {
             return Ok(skill);
         }
-        if skill_rows::count_active(&mut tx).await? <= 1 {
+        if skill_rows::count_active(&mut *tx).await? <= 1 {
             return Err(ServiceError::conflict(
                 "name",
                 "the last active skill cannot be retired",
             ));
         }
-        skill_rows::retire(&mut tx, name).await?;
-        let record = skill_rows::get(&mut tx, name)
+        skill_rows::retire(&mut *tx, name).await?;
+        let record = skill_rows::get(&mut *tx, name)
             .await?
             .ok_or_else(|| ServiceError::not_found("skill", name))?;
         crate::store::commit(tx).await?;

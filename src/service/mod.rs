@@ -1,9 +1,11 @@
 //! Application logic shared by the HTTP API and the CLI: the skill library, the model registry
 //! with atomic activation, background training runs, retrain scheduling and API tokens.
 
+pub mod act;
 pub mod auth;
 mod batching;
 mod error;
+pub mod jobs;
 pub mod library;
 pub mod models;
 pub mod training;
@@ -28,6 +30,7 @@ pub struct Service {
     training: Training,
     tokens: auth::TokenCache,
     batcher: batching::QueryBatcher,
+    actors: act::ActorCache,
     /// Signalled on every library change; the retrain scheduler listens.
     library_changed: Arc<Notify>,
 }
@@ -51,6 +54,7 @@ impl Service {
             training: Training::default(),
             tokens: auth::TokenCache::default(),
             batcher,
+            actors: act::ActorCache::default(),
             library_changed: Arc::new(Notify::new()),
         });
         service.import_library_if_new().await?;

@@ -5,9 +5,10 @@ use std::sync::Arc;
 
 use arc_swap::ArcSwapOption;
 use serde_json::json;
-use skillgraph_graph::{DecisionKind, GraphModel, Query, QueryResult};
+use skillgraph_graph::{DecisionKind, GraphModel, Query};
 use tokio::sync::Mutex;
 
+use super::jobs::Answer;
 use super::{Service, ServiceError};
 use crate::store::models::{ModelRecord, NewModel};
 use crate::store::{models as model_rows, Conn};
@@ -210,30 +211,37 @@ impl Service {
     }
 
     /// Answers one query with the active model (batched with concurrent queries).
-    pub async fn query(&self, query: Query) -> Result<QueryResult, ServiceError> {
+    pub async fn query(&self, query: Query) -> Result<Answer, ServiceError> {
         let model = self.ready_model()?;
-        let result = self.batcher.query(model, query).await?;
+        let result = self
+            .batcher
+            .query(Arc::clone(&model), query.clone())
+            .await?;
         metrics::counter!("skillgraph_query_decisions_total", "kind" => kind_label(result.decision.kind))
             .increment(1);
-        Ok(result)
+        self.with_job(model.schema(), &query, result).await
     }
 
     /// Answers a batch with one model; the first invalid query fails the batch, naming
     /// `queries[i].<field>`.
-    pub async fn query_batch(&self, queries: Vec<Query>) -> Result<Vec<QueryResult>, ServiceError> {
+    pub async fn query_batch(&self, queries: Vec<Query>) -> Result<Vec<Answer>, ServiceError> {
         let model = self.ready_model()?;
         let defaults = self.config.graph.decision.clone();
-        let answers = tokio::task::spawn_blocking(move || model.query_batch(&queries, &defaults))
-            .await
-            .map_err(|e| ServiceError::Internal(format!("batch query task failed: {e}")))?;
+        let (answers, queries, model) = tokio::task::spawn_blocking(move || {
+            (model.query_batch(&queries, &defaults), queries, model)
+        })
+        .await
+        .map_err(|e| ServiceError::Internal(format!("batch query task failed: {e}")))?;
         let results = answers
             .into_iter()
             .enumerate()
             .map(|(i, r)| r.map_err(|e| e.within(&format!("queries[{i}]"))))
             .collect::<Result<Vec<_>, _>>()?;
-        for r in &results {
+        let mut out = Vec::with_capacity(results.len());
+        for (r, q) in results.into_iter().zip(&queries) {
             metrics::counter!("skillgraph_query_decisions_total", "kind" => kind_label(r.decision.kind)).increment(1);
+            out.push(self.with_job(model.schema(), q, r).await?);
         }
-        Ok(results)
+        Ok(out)
     }
 }

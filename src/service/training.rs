@@ -418,25 +418,27 @@ pub(super) async fn retrain_loop(service: Weak<Service>) {
                 .is_ok()
             {}
         }
-        loop {
-            let Some(svc) = service.upgrade() else { return };
-            svc.training.idle().await;
-            match svc.is_stale().await {
-                Ok(false) => break,
-                Ok(true) => {}
-                Err(e) => {
-                    tracing::warn!(error = %e, "cannot check whether the graph is stale");
-                    break;
-                }
+        let Some(svc) = service.upgrade() else { return };
+        retrain_until_fresh(&svc).await;
+    }
+}
+
+/// Starts a retrain once no run is in progress, unless the active model already covers the
+/// current library.
+pub(super) async fn retrain_until_fresh(service: &Arc<Service>) {
+    loop {
+        service.training.idle().await;
+        match service.is_stale().await {
+            Ok(false) => return,
+            Ok(true) => {}
+            Err(e) => {
+                return tracing::warn!(error = %e, "cannot check whether the graph is stale");
             }
-            match svc.start_training(Trigger::LibraryChange, None).await {
-                Ok(_) => break,
-                Err(ServiceError::TrainingInProgress { .. }) => continue,
-                Err(e) => {
-                    tracing::warn!(error = %e, "cannot start a retrain");
-                    break;
-                }
-            }
+        }
+        match service.start_training(Trigger::LibraryChange, None).await {
+            Ok(_) => return,
+            Err(ServiceError::TrainingInProgress { .. }) => continue,
+            Err(e) => return tracing::warn!(error = %e, "cannot start a retrain"),
         }
     }
 }

@@ -2,6 +2,7 @@
 //! `migrations/`) and the rows ⇄ domain conversions of the service's tables.
 
 mod error;
+pub mod jobs;
 pub mod library;
 pub mod models;
 pub mod runs;

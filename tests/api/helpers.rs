@@ -17,7 +17,7 @@ use safetensors::Dtype;
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use skillgraph::api::Server;
-use skillgraph::config::{Config, GraphConfig, RetrainPolicy};
+use skillgraph::config::{Config, GraphConfig, JobsConfig, RetrainPolicy};
 use skillgraph::graph::{encoder::EncoderConfig, GraphModel, Library, TrainConfig};
 use skillgraph::service::auth::create_token;
 use skillgraph::service::Service;
@@ -167,6 +167,19 @@ pub async fn paper_model() -> PathBuf {
         .unwrap()
 }
 
+/// The small library with the default protocol: decisions as a real deployment makes them.
+pub async fn small_default_model() -> PathBuf {
+    tokio::task::spawn_blocking(|| {
+        trained_model(
+            "small-default",
+            &small_library_dir(),
+            &TrainConfig::default(),
+        )
+    })
+    .await
+    .unwrap()
+}
+
 /// The small library with the tiny protocol: any model will do.
 pub async fn small_model() -> PathBuf {
     tokio::task::spawn_blocking(|| trained_model("small", &small_library_dir(), &tiny_protocol()))
@@ -186,6 +199,11 @@ pub fn test_config(data_dir: &Path, library_dir: &Path, model: &Path) -> Config 
             train: tiny_protocol(),
             retrain: RetrainPolicy::Off,
             ..GraphConfig::default()
+        },
+        // Tests run workers themselves when they want one.
+        jobs: JobsConfig {
+            workers: 0,
+            ..JobsConfig::default()
         },
         ..Config::default()
     }

@@ -1,0 +1,117 @@
+//! `POST /v1/act`: observations (one row per agent) plus either a query, answered first, or an
+//! explicit decision → actions `a = Σ w_j a_j` of the decided skills' actors.
+
+use axum::extract::State;
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::{Deserialize, Serialize};
+use skillgraph_graph::decision::Member;
+use utoipa::ToSchema;
+
+use super::extract::{self, Authorized, JsonBody};
+use super::problem::{ApiError, Problem};
+use super::query::{with_version, MemberView, QueryRequest, QueryResponse};
+use super::AppState;
+
+/// Which skills act: a query decides, or the caller names them.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ActDecision {
+    /// The skills and their weights (summing to 1), e.g. a blend decision's `skills`.
+    pub skills: Vec<MemberView>,
+}
+
+/// Body of `POST /v1/act`: `observations` and exactly one of `query` and `decision`.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({
+    "observations": [[0.1, 0.0, 0.2, -0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                      0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]],
+    "decision": {"skills": [{"skill": "floc_3_fixed", "weight": 1.0}]}
+}))]
+pub struct ActRequest {
+    /// One observation row per agent, each of the skills' observation size (28 for the paper's
+    /// families, laid out as the simulator does).
+    pub observations: Vec<Vec<f64>>,
+    /// Answer this query and act with its decision (for `refine`: the base skill).
+    #[serde(default)]
+    pub query: Option<QueryRequest>,
+    #[serde(default)]
+    pub decision: Option<ActDecision>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct ActResponse {
+    /// One action row per observation row.
+    pub actions: Vec<Vec<f64>>,
+    /// The skills that acted and their weights.
+    pub skills: Vec<MemberView>,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    /// The query's answer when the request carried a query.
+    pub query: Option<QueryResponse>,
+}
+
+/// Actions of a selected or blended decision for a batch of observations.
+#[utoipa::path(
+    post, path = "/v1/act", tag = "query",
+    request_body = ActRequest,
+    responses(
+        (status = 200, description = "One action row per observation row", body = ActResponse),
+        (status = 404, description = "A named skill does not exist or has no weights", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid observations, weights or query (the field is named)", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "A query was sent and no graph model is active yet", body = Problem, content_type = "application/problem+json",
+            headers(("retry-after" = u32, description = "Seconds to wait"))),
+    ),
+    security((), ("bearer" = []))
+)]
+pub async fn act(
+    _: Authorized<extract::Query>,
+    State(state): State<AppState>,
+    JsonBody(body): JsonBody<ActRequest>,
+) -> Result<Response, ApiError> {
+    let (members, field, answer) = match (body.query, body.decision) {
+        (Some(query), None) => {
+            let answer = state.service.query(query.into()).await?;
+            let members = answer.result.decision.skills.clone();
+            (members, "query", Some(answer))
+        }
+        (None, Some(decision)) => {
+            let members = decision
+                .skills
+                .into_iter()
+                .map(|m| Member {
+                    skill: m.skill,
+                    weight: m.weight,
+                })
+                .collect();
+            (members, "decision.skills", None)
+        }
+        _ => {
+            return Err(ApiError::invalid(
+                "decision",
+                "send exactly one of `query` and `decision`",
+            ))
+        }
+    };
+    let actions = state
+        .service
+        .act(&body.observations, members, field)
+        .await?;
+    let version = answer.as_ref().map(|a| a.result.model_version.clone());
+    let response = ActResponse {
+        actions: actions.actions,
+        skills: actions
+            .members
+            .into_iter()
+            .map(|Member { skill, weight }| MemberView { skill, weight })
+            .collect(),
+        obs_dim: actions.obs_dim,
+        act_dim: actions.act_dim,
+        query: answer.map(QueryResponse::from),
+    };
+    Ok(match version {
+        Some(v) => with_version(&v, response),
+        None => Json(response).into_response(),
+    })
+}

@@ -1,0 +1,342 @@
+//! Refine jobs (SPEC §6): queued by a refine decision, held by a worker through a lease that
+//! heartbeats extend, finished `succeeded` with the new skill, `failed` with the reason or
+//! `cancelled`. Lease times are UTC RFC 3339 text from SQLite's clock, compared as strings.
+
+use serde::Serialize;
+
+use super::{Conn, StoreError};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobStatus {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+}
+
+impl JobStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobStatus::Queued => "queued",
+            JobStatus::Running => "running",
+            JobStatus::Succeeded => "succeeded",
+            JobStatus::Failed => "failed",
+            JobStatus::Cancelled => "cancelled",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<JobStatus> {
+        Some(match s {
+            "queued" => JobStatus::Queued,
+            "running" => JobStatus::Running,
+            "succeeded" => JobStatus::Succeeded,
+            "failed" => JobStatus::Failed,
+            "cancelled" => JobStatus::Cancelled,
+            _ => return None,
+        })
+    }
+
+    /// Queued or running: the job can still produce a skill.
+    pub fn is_open(self) -> bool {
+        matches!(self, JobStatus::Queued | JobStatus::Running)
+    }
+}
+
+/// A stored job. `progress` is what the worker last reported (`null` before its first heartbeat).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JobRecord {
+    pub id: i64,
+    pub status: JobStatus,
+    pub base_skill: String,
+    pub family: String,
+    pub environment: Vec<f64>,
+    pub task: Vec<f64>,
+    pub episodes: usize,
+    pub attempts: u32,
+    pub lease_owner: Option<String>,
+    /// The secret of the current (or, once finished, the last) lease.
+    pub lease_token: Option<String>,
+    pub lease_expires_at: Option<String>,
+    pub progress: Option<serde_json::Value>,
+    pub result_skill: Option<String>,
+    pub error: Option<String>,
+    pub created_at: String,
+    pub updated_at: String,
+}
+
+/// A job to enqueue.
+pub struct NewJob<'a> {
+    pub base_skill: &'a str,
+    pub family: &'a str,
+    pub environment: &'a [f64],
+    pub task: &'a [f64],
+    pub dedupe_key: &'a str,
+    pub episodes: usize,
+    /// `None`: queued; `Some(reason)`: recorded as failed at once (the job cannot run).
+    pub failed: Option<&'a str>,
+}
+
+type Row = (
+    i64,
+    String,
+    String,
+    String,
+    String,
+    String,
+    i64,
+    i64,
+    Option<String>,
+    Option<String>,
+    Option<String>,
+    Option<String>,
+    Option<String>,
+    Option<String>,
+    String,
+    String,
+);
+
+const SELECT: &str = "SELECT id, status, base_skill, family, environment, task, episodes, attempts,
+        lease_owner, lease_token, lease_expires_at, progress, result_skill, error, created_at,
+        updated_at
+    FROM jobs";
+
+const NOW: &str = "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')";
+
+fn parse<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, StoreError> {
+    serde_json::from_str(text).map_err(|e| StoreError::corrupt("jobs", e))
+}
+
+fn record(row: Row) -> Result<JobRecord, StoreError> {
+    let (
+        id,
+        status,
+        base_skill,
+        family,
+        environment,
+        task,
+        episodes,
+        attempts,
+        lease_owner,
+        lease_token,
+        lease_expires_at,
+        progress,
+        result_skill,
+        error,
+        created_at,
+        updated_at,
+    ) = row;
+    Ok(JobRecord {
+        id,
+        status: JobStatus::parse(&status)
+            .ok_or_else(|| StoreError::corrupt("jobs", format!("unknown status `{status}`")))?,
+        base_skill,
+        family,
+        environment: parse(&environment)?,
+        task: parse(&task)?,
+        episodes: episodes as usize,
+        attempts: attempts as u32,
+        lease_owner,
+        lease_token,
+        lease_expires_at,
+        progress: progress.as_deref().map(parse).transpose()?,
+        result_skill,
+        error,
+        created_at,
+        updated_at,
+    })
+}
+
+/// Inserts a job and returns its id.
+pub async fn insert(conn: &mut Conn, job: &NewJob<'_>) -> Result<i64, StoreError> {
+    let (status, error) = match job.failed {
+        None => ("queued", None),
+        Some(reason) => ("failed", Some(reason)),
+    };
+    let done = sqlx::query(
+        "INSERT INTO jobs (status, base_skill, family, environment, task, dedupe_key, episodes, error)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+    )
+    .bind(status)
+    .bind(job.base_skill)
+    .bind(job.family)
+    .bind(serde_json::to_string(job.environment).expect("numbers serialise"))
+    .bind(serde_json::to_string(job.task).expect("numbers serialise"))
+    .bind(job.dedupe_key)
+    .bind(job.episodes as i64)
+    .bind(error)
+    .execute(conn)
+    .await?;
+    Ok(done.last_insert_rowid())
+}
+
+/// The open job with `dedupe_key`, if any.
+pub async fn open_by_key(
+    conn: &mut Conn,
+    dedupe_key: &str,
+) -> Result<Option<JobRecord>, StoreError> {
+    let row: Option<Row> = sqlx::query_as(&format!(
+        "{SELECT} WHERE dedupe_key = ?1 AND status IN ('queued', 'running') ORDER BY id DESC LIMIT 1"
+    ))
+    .bind(dedupe_key)
+    .fetch_optional(conn)
+    .await?;
+    row.map(record).transpose()
+}
+
+/// The newest job with `dedupe_key` in any state.
+pub async fn latest_by_key(
+    conn: &mut Conn,
+    dedupe_key: &str,
+) -> Result<Option<JobRecord>, StoreError> {
+    let row: Option<Row> = sqlx::query_as(&format!(
+        "{SELECT} WHERE dedupe_key = ?1 ORDER BY id DESC LIMIT 1"
+    ))
+    .bind(dedupe_key)
+    .fetch_optional(conn)
+    .await?;
+    row.map(record).transpose()
+}
+
+pub async fn get(conn: &mut Conn, id: i64) -> Result<Option<JobRecord>, StoreError> {
+    let row: Option<Row> = sqlx::query_as(&format!("{SELECT} WHERE id = ?1"))
+        .bind(id)
+        .fetch_optional(conn)
+        .await?;
+    row.map(record).transpose()
+}
+
+/// One page of jobs (optionally of one status), newest first, and the number matching.
+pub async fn list(
+    conn: &mut Conn,
+    status: Option<JobStatus>,
+    limit: usize,
+    offset: usize,
+) -> Result<(Vec<JobRecord>, usize), StoreError> {
+    let status = status.map(JobStatus::as_str);
+    let (total,): (i64,) =
+        sqlx::query_as("SELECT COUNT(*) FROM jobs WHERE ?1 IS NULL OR status = ?1")
+            .bind(status)
+            .fetch_one(&mut *conn)
+            .await?;
+    let rows: Vec<Row> = sqlx::query_as(&format!(
+        "{SELECT} WHERE ?1 IS NULL OR status = ?1 ORDER BY id DESC LIMIT ?2 OFFSET ?3"
+    ))
+    .bind(status)
+    .bind(limit as i64)
+    .bind(offset as i64)
+    .fetch_all(conn)
+    .await?;
+    Ok((
+        rows.into_iter().map(record).collect::<Result<_, _>>()?,
+        total as usize,
+    ))
+}
+
+/// Puts running jobs whose lease has expired back in the queue, or fails them once they have
+/// been claimed `max_attempts` times. Returns how many jobs changed.
+pub async fn expire_leases(conn: &mut Conn, max_attempts: u32) -> Result<u64, StoreError> {
+    let failed = sqlx::query(&format!(
+        "UPDATE jobs SET status = 'failed', lease_owner = NULL, lease_expires_at = NULL,
+             error = 'the lease expired on each of ' || attempts || ' attempts', updated_at = {NOW}
+         WHERE status = 'running' AND lease_expires_at < {NOW} AND attempts >= ?1"
+    ))
+    .bind(max_attempts as i64)
+    .execute(&mut *conn)
+    .await?;
+    let requeued = sqlx::query(&format!(
+        "UPDATE jobs SET status = 'queued', lease_owner = NULL, lease_token = NULL,
+             lease_expires_at = NULL, updated_at = {NOW}
+         WHERE status = 'running' AND lease_expires_at < {NOW}"
+    ))
+    .execute(conn)
+    .await?;
+    Ok(failed.rows_affected() + requeued.rows_affected())
+}
+
+/// Leases the oldest queued job to `owner` for `lease_seconds` under `lease_token`.
+pub async fn claim(
+    conn: &mut Conn,
+    owner: &str,
+    lease_token: &str,
+    lease_seconds: f64,
+) -> Result<Option<JobRecord>, StoreError> {
+    let Some((id,)): Option<(i64,)> =
+        sqlx::query_as("SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1")
+            .fetch_optional(&mut *conn)
+            .await?
+    else {
+        return Ok(None);
+    };
+    sqlx::query(&format!(
+        "UPDATE jobs SET status = 'running', attempts = attempts + 1, lease_owner = ?2,
+             lease_token = ?3,
+             lease_expires_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now', '+' || ?4 || ' seconds'),
+             error = NULL, updated_at = {NOW}
+         WHERE id = ?1"
+    ))
+    .bind(id)
+    .bind(owner)
+    .bind(lease_token)
+    .bind(lease_seconds)
+    .execute(&mut *conn)
+    .await?;
+    get(conn, id).await
+}
+
+/// Extends a running job's lease and records the worker's progress.
+pub async fn heartbeat(
+    conn: &mut Conn,
+    id: i64,
+    lease_seconds: f64,
+    progress: &serde_json::Value,
+) -> Result<(), StoreError> {
+    sqlx::query(&format!(
+        "UPDATE jobs SET progress = ?2,
+             lease_expires_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now', '+' || ?3 || ' seconds'),
+             updated_at = {NOW}
+         WHERE id = ?1 AND status = 'running'"
+    ))
+    .bind(id)
+    .bind(progress.to_string())
+    .bind(lease_seconds)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+/// Marks a running job succeeded with the skill it produced (the lease token stays, so the same
+/// worker's repeated completion can be recognised).
+pub async fn succeed(conn: &mut Conn, id: i64, skill: &str) -> Result<(), StoreError> {
+    sqlx::query(&format!(
+        "UPDATE jobs SET status = 'succeeded', result_skill = ?2, lease_expires_at = NULL,
+             updated_at = {NOW}
+         WHERE id = ?1 AND status = 'running'"
+    ))
+    .bind(id)
+    .bind(skill)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+/// Marks an open job failed or cancelled with the reason.
+pub async fn finish_unsuccessfully(
+    conn: &mut Conn,
+    id: i64,
+    status: JobStatus,
+    reason: &str,
+) -> Result<(), StoreError> {
+    debug_assert!(matches!(status, JobStatus::Failed | JobStatus::Cancelled));
+    sqlx::query(&format!(
+        "UPDATE jobs SET status = ?2, error = ?3, lease_expires_at = NULL, updated_at = {NOW}
+         WHERE id = ?1 AND status IN ('queued', 'running')"
+    ))
+    .bind(id)
+    .bind(status.as_str())
+    .bind(reason)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
