@@ -1,11 +1,13 @@
 //! Integration tests of the HTTP service: one binary; each test starts the real server on a
 //! free port with a fresh data directory (`helpers::spawn_app`) or runs the binary as a child.
 
+mod act;
 mod auth;
 mod bad_input;
 mod durability;
 mod health;
 mod helpers;
+mod jobs;
 mod library;
 mod openapi;
 mod paper;
