@@ -1,6 +1,7 @@
 //! Fine-tuning ("refine", SIM_MARL.md §8.8): train a base skill further on a target environment
 //! and task under the library's conventions, or run the same training from scratch to compare.
 
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 use sha2::{Digest, Sha256};
 use skillgraph_sim::{Family, SimConfig, Task};
@@ -13,7 +14,7 @@ use crate::train::{RoundLog, TrainConfig, Trainer, PAPER_SEED, REFINE_FRACTION};
 use crate::MarlError;
 
 /// What to refine a skill for, and how long.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RefineSpec {
     /// Environment features in schema order `(boundary, L)`, e.g. `[1.0, 6.0]` (fixed, 6 m).
     pub environment: Vec<f64>,
