@@ -3,7 +3,11 @@
 # waits for /readyz, runs schemathesis (3.x or 4.x) against the served openapi.yaml with the
 # operator token (every documented check: no 5xx, status codes, content types, headers and bodies
 # conform to the document), then stops the server. Needs `schemathesis` on PATH.
-# SCHEMATHESIS_EXAMPLES sets the examples per operation (default 50).
+# SCHEMATHESIS_EXAMPLES sets the examples per operation (default 50); the seed is fixed so a run is
+# reproducible. Invalid (negative) inputs are generated too and must get a documented 4xx, never a
+# 5xx; only the `negative_data_rejection` check is skipped: it reports cases whose invalid value
+# serialises to a valid query string (`offset: [0]` is sent as `offset=0`), which no server can
+# tell apart from the valid request.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -27,7 +31,7 @@ trap cleanup EXIT
 # check that declared authentication is enforced applies to every /v1 route.
 "$bin" serve --listen 127.0.0.1:0 --data-dir "$data" \
   --set 'graph.retrain="off"' --set graph.train.iterations=5 --set 'log.filter="warn"' \
-  --set auth.anonymous_reads=false >"$stdout" &
+  --set auth.anonymous_reads=false --set jobs.workers=0 >"$stdout" &
 pid=$!
 
 base=""
@@ -61,9 +65,9 @@ case "$version" in
   3.*)
     args=(--experimental=openapi-3.1 --base-url "$base" --checks all --data-generation-method all
           --hypothesis-max-examples "$examples" --hypothesis-deadline 60000
-          --hypothesis-suppress-health-check all --validate-schema true) ;;
+          --hypothesis-suppress-health-check all --validate-schema true --hypothesis-seed 7 --exclude-checks negative_data_rejection) ;;
   *)
-    args=(--url "$base" --checks all --mode all --max-examples "$examples" --suppress-health-check all) ;;
+    args=(--url "$base" --checks all --mode all --max-examples "$examples" --suppress-health-check all --seed 7 --exclude-checks negative_data_rejection) ;;
 esac
 echo "schemathesis $version against $base"
 schemathesis run "$base/openapi.yaml" "${args[@]}" -H "Authorization: Bearer $token"

@@ -213,11 +213,15 @@ pub(super) async fn read_multipart(
     state: &AppState,
     allowed: &[&'static str],
 ) -> Result<BTreeMap<&'static str, axum::body::Bytes>, ApiError> {
-    let multipart_type = req
-        .headers()
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.to_ascii_lowercase().starts_with("multipart/form-data"));
+    let Some(content_type) = req.headers().get(header::CONTENT_TYPE) else {
+        return Err(ApiError::Malformed {
+            field: None,
+            detail: "a `multipart/form-data` body is required".into(),
+        });
+    };
+    let multipart_type = content_type
+        .to_str()
+        .is_ok_and(|v| v.to_ascii_lowercase().starts_with("multipart/form-data"));
     if !multipart_type {
         return Err(ApiError::UnsupportedMediaType(
             "the body must be `multipart/form-data`".into(),
