@@ -399,20 +399,20 @@ impl Service {
     /// name, weights and history. Retiring a retired skill changes nothing.
     pub async fn retire_skill(&self, name: &str) -> Result<SkillRecord, ServiceError> {
         let mut tx = self.store.begin().await?;
-        let skill = skill_rows::get(&mut *tx, name)
+        let skill = skill_rows::get(&mut tx, name)
             .await?
             .ok_or_else(|| ServiceError::not_found("skill", name))?;
         if skill.status == SkillStatus::Retired {
             return Ok(skill);
         }
-        if skill_rows::count_active(&mut *tx).await? <= 1 {
+        if skill_rows::count_active(&mut tx).await? <= 1 {
             return Err(ServiceError::conflict(
                 "name",
                 "the last active skill cannot be retired",
             ));
         }
-        skill_rows::retire(&mut *tx, name).await?;
-        let record = skill_rows::get(&mut *tx, name)
+        skill_rows::retire(&mut tx, name).await?;
+        let record = skill_rows::get(&mut tx, name)
             .await?
             .ok_or_else(|| ServiceError::not_found("skill", name))?;
         crate::store::commit(tx).await?;
