@@ -46,13 +46,23 @@ pub const SMALL_LIBRARY: [&str; 6] = [
     "adve_2_fixed",
 ];
 
-/// A library directory with the [`SMALL_LIBRARY`] subset of the shipped library.
+/// The skill of the small library that has no weights.
+pub const UNWEIGHTED: &str = "floc_1_fixed";
+
+/// A library directory with the [`SMALL_LIBRARY`] subset of the shipped library, [`UNWEIGHTED`]
+/// without its weights.
 pub fn small_library_dir() -> PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let mut lib = Library::load(&skills_dir()).unwrap();
         lib.skills
             .retain(|s| SMALL_LIBRARY.contains(&s.name.as_str()));
+        // One skill is listed without a trained policy, as an operator may list one.
+        for s in lib.skills.iter_mut().filter(|s| s.name == UNWEIGHTED) {
+            s.weights = None;
+            s.curve = None;
+            s.metrics = None;
+        }
         lib.environments
             .retain(|e| lib.skills.iter().any(|s| s.environment == e.name));
         lib.tasks
