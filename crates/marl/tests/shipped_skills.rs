@@ -23,7 +23,10 @@ fn shipped(name: &str) -> (Skill, SimConfig) {
 }
 
 fn short_eval() -> EvalConfig {
-    EvalConfig { episodes: 5, ..EvalConfig::default() }
+    EvalConfig {
+        episodes: 5,
+        ..EvalConfig::default()
+    }
 }
 
 #[test]
@@ -45,5 +48,8 @@ fn shipped_adversarial_skill_kills_far_more_red_than_an_untrained_team() {
     let config = MaddpgConfig::paper(skill.actor.spec.shape);
     let fresh = LearnerState::init(28, 2, &config, &mut ChaCha8Rng::seed_from_u64(226));
     let untrained = red_alive(evaluate(&fresh.actor, &sim, &short_eval(), None).unwrap());
-    assert!(trained + 10.0 < untrained, "red alive: trained {trained} vs untrained {untrained}");
+    assert!(
+        trained + 10.0 < untrained,
+        "red alive: trained {trained} vs untrained {untrained}"
+    );
 }
