@@ -80,6 +80,9 @@ fn start_server(args: &HttpBenchArgs) -> anyhow::Result<ChildServer> {
             "graph.retrain=\"off\"",
             "--set",
             "log.filter=\"warn\"",
+            // Query serving only: no refine worker fine-tuning beside the load.
+            "--set",
+            "jobs.workers=0",
         ])
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit());
@@ -251,6 +254,20 @@ pub fn run(args: HttpBenchArgs) -> anyhow::Result<()> {
     runtime.block_on(async {
         wait_ready(&server.base).await?;
         println!("http_server_rss_ready {:.1} MiB", rss_mib(pid)?);
+        // Which path the load takes: a select answers from memory, a refine also looks up its
+        // job in the database (and queues it on the first request).
+        let answer: serde_json::Value = reqwest::Client::new()
+            .post(format!("{}/v1/query", server.base))
+            .header("content-type", "application/json")
+            .body(QUERY)
+            .send()
+            .await?
+            .json()
+            .await?;
+        println!(
+            "http_query_decision {} kind",
+            answer["decision"]["kind"].as_str().unwrap_or("none")
+        );
         let pools = args
             .connections
             .iter()

@@ -145,7 +145,14 @@ impl Service {
     ) -> Result<JobRecord, ServiceError> {
         let key = dedupe_key(base, family, env, task);
         let runnable = Family::parse(family);
+        // The common case — the query was asked before — needs no write lock.
+        if runnable.is_ok() {
+            if let Some(job) = job_rows::open_by_key(&mut *self.store.read().await?, &key).await? {
+                return Ok(job);
+            }
+        }
         let mut tx = self.store.begin().await?;
+        // Checked again under the write lock: another query may have queued it meanwhile.
         let existing = match runnable {
             Ok(_) => job_rows::open_by_key(&mut tx, &key).await?,
             // Asking again will not make it runnable: keep the one failed job.
