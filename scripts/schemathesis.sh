@@ -13,7 +13,7 @@ cd "$(dirname "$0")/.."
 
 examples="${SCHEMATHESIS_EXAMPLES:-50}"
 cargo build --quiet -p skillgraph --bin skillgraph
-bin="$PWD/target/debug/skillgraph"
+bin="${CARGO_TARGET_DIR:-$PWD/target}/debug/skillgraph"
 data="$(mktemp -d)"
 stdout="$data/server.stdout"
 pid=""
