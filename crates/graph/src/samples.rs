@@ -7,6 +7,9 @@ use rand_chacha::ChaCha8Rng;
 use crate::library::Resolved;
 use crate::schema::{Bounds, Schema, TaskLayout};
 
+/// A virtual task point: raw features and its family.
+type VirtualTask = (Vec<f64>, usize);
+
 /// Samples drawn per class (SPEC §2, ref: 50).
 pub const DEFAULT_SAMPLE_COUNT: usize = 50;
 
@@ -459,7 +462,7 @@ impl SampleLibrary {
     }
 
     /// A virtual task point of a random family (see [`Self::virtual_env`]).
-    fn virtual_task(&self, rng: &mut ChaCha8Rng) -> (Vec<f64>, usize) {
+    fn virtual_task(&self, rng: &mut ChaCha8Rng) -> VirtualTask {
         let src = rng.random_range(0..self.n_task());
         let fam = self.task_family[src];
         let mut p = self.task_norm[src].clone();
@@ -527,7 +530,7 @@ impl SampleLibrary {
         let mut soft_margin = Vec::with_capacity(2 * batch);
         let mut soft_virtual = Vec::with_capacity(2 * batch);
         let pool = (batch / VIRTUAL_POOL_DIVISOR).max(1);
-        let (venv, vtask): (Vec<Vec<f64>>, Vec<(Vec<f64>, usize)>) = if virtual_fraction > 0.0 {
+        let (venv, vtask): (Vec<Vec<f64>>, Vec<VirtualTask>) = if virtual_fraction > 0.0 {
             (
                 (0..pool).map(|_| self.virtual_env(rng)).collect(),
                 (0..pool).map(|_| self.virtual_task(rng)).collect(),

@@ -112,7 +112,7 @@ impl TrainConfig {
                 return Err(GraphError::input(field, "must be positive"));
             }
         }
-        if self.encoder.hidden.iter().any(|&h| h == 0) {
+        if self.encoder.hidden.contains(&0) {
             return Err(GraphError::input(
                 "encoder.hidden",
                 "widths must be positive",
