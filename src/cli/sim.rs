@@ -33,7 +33,7 @@ pub struct ScenarioArgs {
     /// `v_max,v_min,delta_h,n_o,r_atta`.
     #[arg(long, allow_hyphen_values = true)]
     pub task: String,
-    /// Policy for the learning team: `random` or `scripted`.
+    /// Policy for the learning team: `random`, `scripted`, or a skill file (`*.safetensors`).
     #[arg(long, default_value = "random")]
     pub policy: String,
     /// Episode length in steps (default: the simulator's 200).
@@ -158,14 +158,35 @@ pub fn scenario_config(args: &ScenarioArgs) -> Result<SimConfig, InputError> {
     Ok(cfg)
 }
 
-/// The policy named by `--policy`: `random` (seeded) or `scripted`. Other policies (a trained
-/// skill) plug in as any `FnMut(&[f32] obs, &mut [f32] actions)`.
+/// The policy named by `--policy`: `random` (seeded), `scripted`, or a trained skill file whose
+/// deterministic actor acts for every learning agent.
 pub fn select_policy(name: &str, cfg: &SimConfig, seed: u64) -> Result<Policy, InputError> {
     match name {
         "random" => Ok(Box::new(policy::random(seed))),
         "scripted" => Ok(Box::new(policy::scripted(cfg))),
+        path if std::path::Path::new(path).is_file() => {
+            let bytes = std::fs::read(path)
+                .map_err(|e| InputError::new(format!("--policy: cannot read {path}: {e}")))?;
+            let actor = crate::marl::policy::Policy::from_safetensors(&bytes)
+                .map_err(|e| InputError::new(format!("--policy: {path}: {e}")))?;
+            if actor.obs_dim() != cfg.obs_dim() || actor.act_dim() != crate::sim::ACT_DIM {
+                return Err(InputError::new(format!(
+                    "--policy: {path} maps {} observations to {} actions, this simulator needs {} → {}",
+                    actor.obs_dim(),
+                    actor.act_dim(),
+                    cfg.obs_dim(),
+                    crate::sim::ACT_DIM
+                )));
+            }
+            Ok(Box::new(move |obs: &[f32], actions: &mut [f32]| {
+                // The simulator's observations are finite, which is all `act` checks.
+                if let Ok(out) = actor.act(obs) {
+                    actions.copy_from_slice(&out);
+                }
+            }))
+        }
         other => Err(InputError::new(format!(
-            "--policy: unknown policy `{other}` (expected random or scripted)"
+            "--policy: unknown policy `{other}` (expected random, scripted or a skill file)"
         ))),
     }
 }
@@ -355,7 +376,27 @@ mod tests {
     #[test]
     fn unknown_policy_is_an_input_error() {
         let cfg = scenario_config(&scenario("fixed,6", "flocking", "1,0,0.4,3")).unwrap();
-        let err = select_policy("skill.safetensors", &cfg, 0).err().unwrap();
+        let err = select_policy("no-such-skill.safetensors", &cfg, 0)
+            .err()
+            .unwrap();
         assert!(err.0.starts_with("--policy: unknown policy"));
+    }
+
+    #[test]
+    fn a_skill_file_acts_with_its_actor() {
+        let cfg = scenario_config(&scenario("fixed,6", "flocking", "1,0,0.4,3")).unwrap();
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/skills/floc_3_fixed.safetensors"
+        );
+        let mut skill = select_policy(path, &cfg, 0).unwrap();
+        let bytes = std::fs::read(path).unwrap();
+        let actor = crate::marl::policy::Policy::from_safetensors(&bytes).unwrap();
+        let obs: Vec<f32> = (0..2 * cfg.obs_dim())
+            .map(|i| (i % 7) as f32 * 0.1)
+            .collect();
+        let mut actions = vec![0.0; 4];
+        skill(&obs, &mut actions);
+        assert_eq!(actions, actor.act(&obs).unwrap());
     }
 }
