@@ -17,12 +17,19 @@ use crate::marl::train::{PAPER_EPISODES_ADVERSARIAL, PAPER_EPISODES_FLOCKING, RE
 use crate::sim::Family;
 use crate::store::jobs::{self as job_rows, JobRecord, JobStatus, NewJob};
 use crate::store::skills::SkillRecord;
-use crate::store::{commit, skills as skill_rows};
+use crate::store::{commit, skills as skill_rows, Conn};
 
 /// Decimal places the queried features are rounded to when looking for an open job to reuse.
 pub const DEDUPE_DECIMALS: i32 = 2;
 /// Most reward points a heartbeat's progress may carry (the curve so far).
 const MAX_PROGRESS_BYTES: usize = 256 << 10;
+
+/// Job `id`, or a not-found error naming it.
+async fn existing_job(conn: &mut Conn, id: i64) -> Result<JobRecord, ServiceError> {
+    job_rows::get(conn, id)
+        .await?
+        .ok_or_else(|| ServiceError::not_found("job", id.to_string()))
+}
 
 /// A refine query's answer with the job that was queued (or reused) for it.
 #[derive(Clone, Debug)]
@@ -186,9 +193,7 @@ impl Service {
             },
         )
         .await?;
-        let job = job_rows::get(&mut tx, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))?;
+        let job = existing_job(&mut tx, id).await?;
         commit(tx).await?;
         metrics::counter!("skillgraph_jobs_total", "event" => "queued").increment(1);
         tracing::info!(job_id = id, base, family, episodes, "refine job queued");
@@ -197,9 +202,7 @@ impl Service {
 
     pub async fn job(&self, id: i64) -> Result<JobRecord, ServiceError> {
         self.expire_leases().await?;
-        job_rows::get(&mut *self.store.read().await?, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))
+        existing_job(&mut *self.store.read().await?, id).await
     }
 
     pub async fn jobs(
@@ -285,9 +288,7 @@ impl Service {
         }
         self.expire_leases().await?;
         let mut tx = self.store.begin().await?;
-        let job = job_rows::get(&mut tx, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))?;
+        let job = existing_job(&mut tx, id).await?;
         Self::check_lease(&job, lease_token)?;
         let proceed = match job.status {
             JobStatus::Running => {
@@ -302,9 +303,7 @@ impl Service {
                 ))
             }
         };
-        let job = job_rows::get(&mut tx, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))?;
+        let job = existing_job(&mut tx, id).await?;
         commit(tx).await?;
         Ok(HeartbeatAck { job, proceed })
     }
@@ -365,9 +364,7 @@ impl Service {
             self.config.limits.weights_bytes,
         )?;
         let mut tx = self.store.begin().await?;
-        let current = job_rows::get(&mut tx, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))?;
+        let current = existing_job(&mut tx, id).await?;
         // Re-checked inside the write lock: the lease may have moved since the read above.
         Self::check_lease(&current, &completion.lease_token)?;
         if current.status != JobStatus::Running {
@@ -381,9 +378,7 @@ impl Service {
         }
         let skill = self.insert_skill(&mut tx, &upload, &info.sha256).await?;
         job_rows::succeed(&mut tx, id, &name).await?;
-        let job = job_rows::get(&mut tx, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))?;
+        let job = existing_job(&mut tx, id).await?;
         commit(tx).await?;
         metrics::counter!("skillgraph_jobs_total", "event" => "succeeded").increment(1);
         tracing::info!(job_id = id, skill = %name, "refine job completed");
@@ -411,9 +406,7 @@ impl Service {
             ));
         }
         let mut tx = self.store.begin().await?;
-        let job = job_rows::get(&mut tx, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))?;
+        let job = existing_job(&mut tx, id).await?;
         Self::check_lease(&job, lease_token)?;
         match job.status {
             JobStatus::Running => {
@@ -429,9 +422,7 @@ impl Service {
                 ))
             }
         }
-        let job = job_rows::get(&mut tx, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))?;
+        let job = existing_job(&mut tx, id).await?;
         commit(tx).await?;
         Ok(job)
     }
@@ -440,9 +431,7 @@ impl Service {
     /// cancelled job changes nothing; a finished one cannot be cancelled.
     pub async fn cancel_job(&self, id: i64) -> Result<JobRecord, ServiceError> {
         let mut tx = self.store.begin().await?;
-        let job = job_rows::get(&mut tx, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))?;
+        let job = existing_job(&mut tx, id).await?;
         match job.status {
             JobStatus::Queued | JobStatus::Running => {
                 job_rows::finish_unsuccessfully(
@@ -462,9 +451,7 @@ impl Service {
                 ))
             }
         }
-        let job = job_rows::get(&mut tx, id)
-            .await?
-            .ok_or_else(|| ServiceError::not_found("job", id.to_string()))?;
+        let job = existing_job(&mut tx, id).await?;
         commit(tx).await?;
         Ok(job)
     }
