@@ -21,6 +21,10 @@ pub struct Config {
     pub listen: SocketAddr,
     /// Directory of the SQLite database and the generated operator token.
     pub data_dir: PathBuf,
+    /// The database: unset → the SQLite file `<data_dir>/skillgraph.sqlite`; `postgres://…` →
+    /// PostgreSQL (shared by any number of replicas); `sqlite:PATH` → that SQLite file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub database_url: Option<String>,
     /// Skill library imported on first start (manifest + safetensors files).
     pub library_dir: PathBuf,
     pub log: LogConfig,
@@ -36,6 +40,7 @@ impl Default for Config {
         Config {
             listen: SocketAddr::from(([127, 0, 0, 1], 8080)),
             data_dir: PathBuf::from("data"),
+            database_url: None,
             library_dir: PathBuf::from("skills"),
             log: LogConfig::default(),
             auth: AuthConfig::default(),
@@ -377,6 +382,7 @@ impl Config {
                 return Err(format!("jobs.{name} must be a positive number"));
             }
         }
+        self.database()?;
         if j.max_attempts == 0 || j.episodes == Some(0) {
             return Err("jobs.max_attempts and jobs.episodes must be at least 1".into());
         }
@@ -393,9 +399,19 @@ impl Config {
         Ok(())
     }
 
-    /// The SQLite database file.
+    /// The SQLite database file of the default location.
     pub fn database_path(&self) -> PathBuf {
         self.data_dir.join("skillgraph.sqlite")
+    }
+
+    /// Where the database is (`database_url`, or the SQLite file under `data_dir`).
+    pub fn database(&self) -> Result<crate::store::Location, String> {
+        match &self.database_url {
+            None => Ok(crate::store::Location::Sqlite(self.database_path())),
+            Some(url) => {
+                crate::store::Location::parse(url).map_err(|e| format!("database_url: {e}"))
+            }
+        }
     }
 
     /// Where the generated operator token is written.

@@ -26,6 +26,10 @@ pub struct ConfigArgs {
     /// Directory of the database and the generated operator token.
     #[arg(long)]
     pub data_dir: Option<PathBuf>,
+    /// The database (`database_url`): `postgres://USER:PASSWORD@HOST/DB` or `sqlite:PATH`;
+    /// default: SQLite under the data directory.
+    #[arg(long, value_name = "URL")]
+    pub database_url: Option<String>,
     /// Any setting as KEY=VALUE with a TOML value, e.g. `--set graph.retrain=off`; repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_setting)]
     pub set: Vec<(String, String)>,
@@ -48,6 +52,9 @@ impl ConfigArgs {
         let mut flags = extra;
         if let Some(dir) = &self.data_dir {
             flags.push(("data_dir".into(), quoted(dir.display())));
+        }
+        if let Some(url) = &self.database_url {
+            flags.push(("database_url".into(), quoted(url)));
         }
         flags.extend(self.set.iter().cloned());
         Config::load(self.config.as_deref(), std::env::vars(), &flags)

@@ -63,7 +63,7 @@ fn with_store<T>(
         .build()?;
     runtime.block_on(async {
         std::fs::create_dir_all(&config.data_dir)?;
-        let store = Store::open(&config.database_path()).await?;
+        let store = Store::open_at(&config.database().map_err(anyhow::Error::msg)?).await?;
         let out = f(&store).await;
         store.close().await;
         out

@@ -383,7 +383,7 @@ impl Service {
             return Err(ServiceError::input("worker", "must be 1 to 200 characters"));
         }
         let lease_token = super::auth::generate_token();
-        let mut tx = self.store.begin().await?;
+        let mut tx = self.store.begin_claim().await?;
         self.expire_leases_in(&mut tx).await?;
         let job = job_rows::claim(
             &mut tx,

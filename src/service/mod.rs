@@ -8,6 +8,7 @@ mod error;
 pub mod jobs;
 pub mod library;
 pub mod models;
+mod replicas;
 pub mod training;
 pub mod weights;
 
@@ -45,7 +46,7 @@ impl Service {
                 config.data_dir.display()
             ))
         })?;
-        let store = Store::open(&config.database_path()).await?;
+        let store = Store::open_at(&config.database().map_err(ServiceError::Internal)?).await?;
         let batcher = batching::QueryBatcher::start(config.graph.decision.clone());
         let service = Arc::new(Service {
             config,
@@ -59,13 +60,20 @@ impl Service {
         });
         service.import_library_if_new().await?;
         service.fail_interrupted_runs().await?;
-        service.load_active_model().await?;
+        // Imported first (under the write lock), so a replica starting beside the one that
+        // imports loads the imported version instead of training one.
         service.import_model_if_none().await?;
+        service.load_active_model().await?;
         service.bootstrap_operator_token().await?;
         tokio::spawn(training::retrain_loop(Arc::downgrade(&service)));
         tokio::spawn(jobs::upkeep_loop(Arc::downgrade(&service)));
+        replicas::start(&service);
         if !service.is_ready() {
-            service.start_training(Trigger::Startup, None, true).await?;
+            match service.start_training(Trigger::Startup, None, true).await {
+                // Another replica trains the first model; its activation reaches this one.
+                Ok(_) | Err(ServiceError::TrainingInProgress { .. }) => {}
+                Err(e) => return Err(e),
+            }
         } else if service.is_stale().await? {
             service.library_changed.notify_one();
         }

@@ -19,7 +19,7 @@ use crate::store::{models as model_rows, Conn};
 #[derive(Default)]
 pub struct ModelRegistry {
     active: ArcSwapOption<GraphModel>,
-    activation: Mutex<()>,
+    pub(super) activation: Mutex<()>,
 }
 
 impl ModelRegistry {
@@ -27,7 +27,7 @@ impl ModelRegistry {
         self.active.load_full()
     }
 
-    fn swap(&self, model: Arc<GraphModel>) {
+    pub(super) fn swap(&self, model: Arc<GraphModel>) {
         self.active.store(Some(model));
     }
 }
@@ -94,7 +94,7 @@ impl Service {
     /// `model` already) and swaps the model in.
     pub(super) async fn commit_activation(
         &self,
-        mut tx: sqlx::Transaction<'static, sqlx::Sqlite>,
+        mut tx: crate::store::Tx,
         model: GraphModel,
     ) -> Result<(), ServiceError> {
         let _order = self.models.activation.lock().await;

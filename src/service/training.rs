@@ -24,6 +24,11 @@ const PROGRESS_PERSIST_INTERVAL: Duration = Duration::from_secs(1);
 pub(super) const INTERRUPTED_BY_SHUTDOWN: &str =
     "interrupted: the server shut down during training";
 const INTERRUPTED_BY_RESTART: &str = "interrupted: the server stopped during training";
+/// Reason recorded by another replica for a run whose replica died (its training lock was freed).
+pub(super) const INTERRUPTED_BY_REPLICA_LOSS: &str =
+    "interrupted: the replica running it stopped during training";
+/// How often a replica waiting for another replica's run looks again.
+const REMOTE_RUN_POLL: Duration = Duration::from_secs(1);
 
 /// Upper bounds on a requested training protocol, so one request cannot occupy the machine for
 /// days or exhaust its memory.
@@ -232,7 +237,20 @@ impl Service {
         library
             .resolve()
             .map_err(|e| ServiceError::conflict("library", e.to_string()))?;
+        // One run at a time across all replicas: the lock is held until the run ends.
+        let Some(lock) = self.store.try_training_lock().await? else {
+            let (runs, _) = run_rows::list(&mut *self.store.read().await?, 1, 0).await?;
+            let run_id = runs
+                .first()
+                .filter(|r| r.status == RunStatus::Running)
+                .map_or(0, |r| r.id);
+            return Err(ServiceError::TrainingInProgress { run_id });
+        };
         let mut tx = self.store.begin().await?;
+        if self.store.is_postgres() {
+            // Holding the lock, any run still marked running lost its replica.
+            run_rows::fail_unfinished(&mut tx, INTERRUPTED_BY_REPLICA_LOSS).await?;
+        }
         let new = NewRun {
             trigger: trigger.as_str(),
             config: &json(&cfg),
@@ -261,7 +279,8 @@ impl Service {
         let runtime = Handle::current();
         let from = if cold { None } else { self.models.active() };
         tokio::task::spawn_blocking(move || {
-            service.run_training(&runtime, id, &library, &cfg, from.as_deref())
+            service.run_training(&runtime, id, &library, &cfg, from.as_deref());
+            drop(lock);
         });
         Ok(live)
     }
@@ -385,6 +404,11 @@ impl Service {
 
     /// Runs left `running` by a process that is gone are recorded as failed.
     pub(super) async fn fail_interrupted_runs(&self) -> Result<(), ServiceError> {
+        // On PostgreSQL a run may be going on in another replica: only the holder of the
+        // training lock may call the runs marked running interrupted.
+        let Some(_lock) = self.store.try_training_lock().await? else {
+            return Ok(());
+        };
         let mut tx = self.store.begin().await?;
         let n = run_rows::fail_unfinished(&mut tx, INTERRUPTED_BY_RESTART).await?;
         commit(tx).await?;
@@ -477,7 +501,13 @@ pub(super) async fn retrain_until_fresh(service: &Arc<Service>) {
             .await
         {
             Ok(_) => return,
-            Err(ServiceError::TrainingInProgress { .. }) => continue,
+            Err(ServiceError::TrainingInProgress { .. }) => {
+                // Another replica's run: look again once it may have ended.
+                if service.training.live_id().is_none() {
+                    tokio::time::sleep(REMOTE_RUN_POLL).await;
+                }
+                continue;
+            }
             Err(e) => return tracing::warn!(error = %e, "cannot start a retrain"),
         }
     }

@@ -23,6 +23,16 @@ impl From<sqlx::Error> for StoreError {
     fn from(err: sqlx::Error) -> Self {
         if let sqlx::Error::Database(db) = &err {
             if db.is_unique_violation() {
+                // PostgreSQL: detail "Key (name)=(floc_1) already exists."
+                if let Some(pg) = db.try_downcast_ref::<sqlx::postgres::PgDatabaseError>() {
+                    let column = pg
+                        .detail()
+                        .and_then(|d| d.strip_prefix("Key ("))
+                        .and_then(|d| d.split_once(")=").map(|(c, _)| c))
+                        .unwrap_or("value")
+                        .to_string();
+                    return StoreError::Duplicate { column };
+                }
                 // SQLite: "UNIQUE constraint failed: skills.name"
                 let column = db
                     .message()

@@ -80,7 +80,7 @@ pub struct NewJob<'a> {
     pub requester: &'a str,
 }
 
-type Row = (
+pub(super) type Row = (
     i64,
     String,
     String,
@@ -99,7 +99,8 @@ type Row = (
     String,
 );
 
-const SELECT: &str = "SELECT id, status, base_skill, family, environment, task, episodes, attempts,
+pub(super) const SELECT: &str =
+    "SELECT id, status, base_skill, family, environment, task, episodes, attempts,
         lease_owner, lease_token, lease_expires_at, progress, result_skill, error, created_at,
         updated_at
     FROM jobs";
@@ -144,7 +145,7 @@ fn parse<T: serde::de::DeserializeOwned>(text: &str) -> Result<T, StoreError> {
     serde_json::from_str(text).map_err(|e| StoreError::corrupt("jobs", e))
 }
 
-fn record(row: Row) -> Result<JobRecord, StoreError> {
+pub(super) fn record(row: Row) -> Result<JobRecord, StoreError> {
     let (
         id,
         status,
@@ -186,6 +187,9 @@ fn record(row: Row) -> Result<JobRecord, StoreError> {
 
 /// Inserts a job and returns its id.
 pub async fn insert(conn: &mut Conn, job: &NewJob<'_>) -> Result<i64, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::insert(c, job).await;
+    }
     let (status, error) = match job.failed {
         None => ("queued", None),
         Some(reason) => ("failed", Some(reason)),
@@ -215,6 +219,9 @@ pub async fn open_by_key(
     dedupe_key: &str,
     max_attempts: u32,
 ) -> Result<Option<JobRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::open_by_key(c, dedupe_key, max_attempts).await;
+    }
     let row: Option<Row> = sqlx::query_as(&format!(
         "{} WHERE dedupe_key = ?1 AND status IN ('queued', 'running') ORDER BY id DESC LIMIT 1",
         select_effective(max_attempts)
@@ -230,6 +237,9 @@ pub async fn latest_by_key(
     conn: &mut Conn,
     dedupe_key: &str,
 ) -> Result<Option<JobRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::latest_by_key(c, dedupe_key).await;
+    }
     let row: Option<Row> = sqlx::query_as(&format!(
         "{SELECT} WHERE dedupe_key = ?1 ORDER BY id DESC LIMIT 1"
     ))
@@ -244,6 +254,9 @@ pub async fn succeeded_by_key(
     conn: &mut Conn,
     dedupe_key: &str,
 ) -> Result<Option<JobRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::succeeded_by_key(c, dedupe_key).await;
+    }
     let row: Option<Row> = sqlx::query_as(&format!(
         "{SELECT} WHERE dedupe_key = ?1 AND status = 'succeeded'
              AND result_skill IN (SELECT name FROM skills WHERE status = 'active')
@@ -257,6 +270,9 @@ pub async fn succeeded_by_key(
 
 /// Open jobs in all, and those asked for by `requester` (call after [`expire_leases`]).
 pub async fn count_open(conn: &mut Conn, requester: &str) -> Result<(usize, usize), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::count_open(c, requester).await;
+    }
     let (all, mine): (i64, i64) = sqlx::query_as(
         "SELECT COUNT(*), COALESCE(SUM(requester = ?1), 0) FROM jobs
          WHERE status IN ('queued', 'running')",
@@ -271,6 +287,9 @@ pub async fn count_open(conn: &mut Conn, requester: &str) -> Result<(usize, usiz
 /// a skill still in the library (it records that the target has its refined skill). Returns
 /// how many were deleted.
 pub async fn prune_finished(conn: &mut Conn, age_seconds: f64) -> Result<u64, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::prune_finished(c, age_seconds).await;
+    }
     let done = sqlx::query(
         "DELETE FROM jobs
          WHERE status IN ('succeeded', 'failed', 'cancelled')
@@ -286,6 +305,9 @@ pub async fn prune_finished(conn: &mut Conn, age_seconds: f64) -> Result<u64, St
 
 /// Job `id` as stored (inside a write transaction, after [`expire_leases`]).
 pub async fn get(conn: &mut Conn, id: i64) -> Result<Option<JobRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::get(c, id).await;
+    }
     let row: Option<Row> = sqlx::query_as(&format!("{SELECT} WHERE id = ?1"))
         .bind(id)
         .fetch_optional(conn)
@@ -299,6 +321,9 @@ pub async fn get_effective(
     id: i64,
     max_attempts: u32,
 ) -> Result<Option<JobRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::get_effective(c, id, max_attempts).await;
+    }
     let row: Option<Row> =
         sqlx::query_as(&format!("{} WHERE id = ?1", select_effective(max_attempts)))
             .bind(id)
@@ -316,6 +341,9 @@ pub async fn list(
     offset: usize,
     max_attempts: u32,
 ) -> Result<(Vec<JobRecord>, usize), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::list(c, status, limit, offset, max_attempts).await;
+    }
     let status = status.map(JobStatus::as_str);
     let (total,): (i64,) = sqlx::query_as(&format!(
         "SELECT COUNT(*) FROM {} AS j WHERE ?1 IS NULL OR status = ?1",
@@ -342,6 +370,9 @@ pub async fn list(
 /// Puts running jobs whose lease has expired back in the queue, or fails them once they have
 /// been claimed `max_attempts` times. Returns how many jobs changed.
 pub async fn expire_leases(conn: &mut Conn, max_attempts: u32) -> Result<u64, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::expire_leases(c, max_attempts).await;
+    }
     let failed = sqlx::query(&format!(
         "UPDATE jobs SET status = 'failed', lease_owner = NULL, lease_expires_at = NULL,
              error = 'the lease expired on each of ' || attempts || ' attempts', updated_at = {NOW}
@@ -367,6 +398,9 @@ pub async fn claim(
     lease_token: &str,
     lease_seconds: f64,
 ) -> Result<Option<JobRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::claim(c, owner, lease_token, lease_seconds).await;
+    }
     let Some((id,)): Option<(i64,)> =
         sqlx::query_as("SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1")
             .fetch_optional(&mut *conn)
@@ -397,6 +431,9 @@ pub async fn heartbeat(
     lease_seconds: f64,
     progress: &serde_json::Value,
 ) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::heartbeat(c, id, lease_seconds, progress).await;
+    }
     sqlx::query(&format!(
         "UPDATE jobs SET progress = ?2,
              lease_expires_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now', '+' || ?3 || ' seconds'),
@@ -414,6 +451,9 @@ pub async fn heartbeat(
 /// Marks a running job succeeded with the skill it produced (the lease token stays, so the same
 /// worker's repeated completion can be recognised).
 pub async fn succeed(conn: &mut Conn, id: i64, skill: &str) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::succeed(c, id, skill).await;
+    }
     sqlx::query(&format!(
         "UPDATE jobs SET status = 'succeeded', result_skill = ?2, lease_expires_at = NULL,
              updated_at = {NOW}
@@ -433,6 +473,9 @@ pub async fn finish_unsuccessfully(
     status: JobStatus,
     reason: &str,
 ) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::jobs::finish_unsuccessfully(c, id, status, reason).await;
+    }
     debug_assert!(matches!(status, JobStatus::Failed | JobStatus::Cancelled));
     sqlx::query(&format!(
         "UPDATE jobs SET status = ?2, error = ?3, lease_expires_at = NULL, updated_at = {NOW}

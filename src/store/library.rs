@@ -6,16 +6,22 @@ use skillgraph_graph::{Library, Schema};
 
 use super::{Conn, StoreError};
 
-fn json<T: serde::de::DeserializeOwned>(table: &'static str, text: &str) -> Result<T, StoreError> {
+pub(super) fn json<T: serde::de::DeserializeOwned>(
+    table: &'static str,
+    text: &str,
+) -> Result<T, StoreError> {
     serde_json::from_str(text).map_err(|e| StoreError::corrupt(table, e))
 }
 
-fn to_json<T: serde::Serialize>(value: &T) -> String {
+pub(super) fn to_json<T: serde::Serialize>(value: &T) -> String {
     serde_json::to_string(value).expect("library values serialise")
 }
 
 /// The stored feature schema; `None` before the first library import.
 pub async fn schema(conn: &mut Conn) -> Result<Option<Schema>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::library::schema(c).await;
+    }
     let row: Option<(String,)> = sqlx::query_as("SELECT body FROM feature_schema WHERE id = 1")
         .fetch_optional(conn)
         .await?;
@@ -24,6 +30,9 @@ pub async fn schema(conn: &mut Conn) -> Result<Option<Schema>, StoreError> {
 
 /// Replaces the feature schema.
 pub async fn set_schema(conn: &mut Conn, schema: &Schema) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::library::set_schema(c, schema).await;
+    }
     sqlx::query(
         "INSERT INTO feature_schema (id, body) VALUES (1, ?1)
          ON CONFLICT (id) DO UPDATE SET body = excluded.body,
@@ -37,6 +46,9 @@ pub async fn set_schema(conn: &mut Conn, schema: &Schema) -> Result<(), StoreErr
 
 /// Every environment class, in insertion order.
 pub async fn env_classes(conn: &mut Conn) -> Result<Vec<EnvClass>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::library::env_classes(c).await;
+    }
     let rows: Vec<(String, String)> =
         sqlx::query_as("SELECT name, features FROM env_classes ORDER BY id")
             .fetch_all(conn)
@@ -53,6 +65,9 @@ pub async fn env_classes(conn: &mut Conn) -> Result<Vec<EnvClass>, StoreError> {
 
 /// Every task class, in insertion order.
 pub async fn task_classes(conn: &mut Conn) -> Result<Vec<TaskClass>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::library::task_classes(c).await;
+    }
     let rows: Vec<(String, String, String)> =
         sqlx::query_as("SELECT name, family, features FROM task_classes ORDER BY id")
             .fetch_all(conn)
@@ -69,6 +84,9 @@ pub async fn task_classes(conn: &mut Conn) -> Result<Vec<TaskClass>, StoreError>
 }
 
 pub async fn insert_env_class(conn: &mut Conn, class: &EnvClass) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::library::insert_env_class(c, class).await;
+    }
     sqlx::query("INSERT INTO env_classes (name, features) VALUES (?1, ?2)")
         .bind(&class.name)
         .bind(to_json(&class.features))
@@ -78,6 +96,9 @@ pub async fn insert_env_class(conn: &mut Conn, class: &EnvClass) -> Result<(), S
 }
 
 pub async fn insert_task_class(conn: &mut Conn, class: &TaskClass) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::library::insert_task_class(c, class).await;
+    }
     sqlx::query("INSERT INTO task_classes (name, family, features) VALUES (?1, ?2, ?3)")
         .bind(&class.name)
         .bind(&class.family)
@@ -88,7 +109,7 @@ pub async fn insert_task_class(conn: &mut Conn, class: &TaskClass) -> Result<(),
 }
 
 /// name, environment, task, obs_dim, act_dim, weights_sha256, metrics, provenance
-type SkillRow = (
+pub(super) type SkillRow = (
     String,
     String,
     String,
@@ -103,6 +124,9 @@ type SkillRow = (
 /// (in insertion order). Skills with stored weights name `<skill>.safetensors` as their file, the
 /// name an export writes. `None` before the first import.
 pub async fn snapshot(conn: &mut Conn) -> Result<Option<Library>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::library::snapshot(c).await;
+    }
     let Some(schema) = schema(&mut *conn).await? else {
         return Ok(None);
     };
@@ -112,6 +136,19 @@ pub async fn snapshot(conn: &mut Conn) -> Result<Option<Library>, StoreError> {
     )
     .fetch_all(&mut *conn)
     .await?;
+    let environments = env_classes(&mut *conn).await?;
+    let tasks = task_classes(&mut *conn).await?;
+    Ok(Some(assemble(schema, rows, environments, tasks)?))
+}
+
+/// The library of `schema`, the active skills' rows and the classes they use (of all classes,
+/// in insertion order).
+pub(super) fn assemble(
+    schema: Schema,
+    rows: Vec<SkillRow>,
+    environments: Vec<EnvClass>,
+    tasks: Vec<TaskClass>,
+) -> Result<Library, StoreError> {
     let skills = rows
         .into_iter()
         .map(
@@ -132,19 +169,11 @@ pub async fn snapshot(conn: &mut Conn) -> Result<Option<Library>, StoreError> {
         .collect::<Result<Vec<_>, StoreError>>()?;
     let used_env = |c: &EnvClass| skills.iter().any(|s| s.environment == c.name);
     let used_task = |c: &TaskClass| skills.iter().any(|s| s.task == c.name);
-    let environments = env_classes(&mut *conn)
-        .await?
-        .into_iter()
-        .filter(used_env)
-        .collect();
-    let tasks = task_classes(&mut *conn)
-        .await?
-        .into_iter()
-        .filter(used_task)
-        .collect();
+    let environments = environments.into_iter().filter(used_env).collect();
+    let tasks = tasks.into_iter().filter(used_task).collect();
     let mut library = Library::new(schema);
     library.environments = environments;
     library.tasks = tasks;
     library.skills = skills;
-    Ok(Some(library))
+    Ok(library)
 }

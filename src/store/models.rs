@@ -26,14 +26,14 @@ pub struct NewModel<'a> {
     pub bytes: &'a [u8],
 }
 
-type Row = (String, String, i64, String, Option<i64>, String, bool);
+pub(super) type Row = (String, String, i64, String, Option<i64>, String, bool);
 
-const SELECT: &str =
+pub(super) const SELECT: &str =
     "SELECT m.version, m.library_fingerprint, m.skills, m.summary, m.run_id, m.created_at,
         EXISTS (SELECT 1 FROM active_model a WHERE a.version = m.version)
     FROM graph_models m";
 
-fn record(row: Row) -> Result<ModelRecord, StoreError> {
+pub(super) fn record(row: Row) -> Result<ModelRecord, StoreError> {
     let (version, library_fingerprint, skills, summary, run_id, created_at, active) = row;
     Ok(ModelRecord {
         summary: serde_json::from_str(&summary)
@@ -49,6 +49,9 @@ fn record(row: Row) -> Result<ModelRecord, StoreError> {
 
 /// Inserts a version; a version that exists already (same content) is left as it is.
 pub async fn insert(conn: &mut Conn, model: &NewModel<'_>) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::models::insert(c, model).await;
+    }
     sqlx::query(
         "INSERT INTO graph_models (version, library_fingerprint, skills, summary, run_id, bytes)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6) ON CONFLICT (version) DO NOTHING",
@@ -65,6 +68,9 @@ pub async fn insert(conn: &mut Conn, model: &NewModel<'_>) -> Result<(), StoreEr
 }
 
 pub async fn get(conn: &mut Conn, version: &str) -> Result<Option<ModelRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::models::get(c, version).await;
+    }
     let row: Option<Row> = sqlx::query_as(&format!("{SELECT} WHERE m.version = ?1"))
         .bind(version)
         .fetch_optional(conn)
@@ -74,6 +80,9 @@ pub async fn get(conn: &mut Conn, version: &str) -> Result<Option<ModelRecord>, 
 
 /// The safetensors artefact of a version.
 pub async fn bytes(conn: &mut Conn, version: &str) -> Result<Option<Vec<u8>>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::models::bytes(c, version).await;
+    }
     let row: Option<(Vec<u8>,)> =
         sqlx::query_as("SELECT bytes FROM graph_models WHERE version = ?1")
             .bind(version)
@@ -88,6 +97,9 @@ pub async fn list(
     limit: usize,
     offset: usize,
 ) -> Result<(Vec<ModelRecord>, usize), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::models::list(c, limit, offset).await;
+    }
     let (total,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM graph_models")
         .fetch_one(&mut *conn)
         .await?;
@@ -106,6 +118,9 @@ pub async fn list(
 
 /// The version that answers queries, if any.
 pub async fn active_version(conn: &mut Conn) -> Result<Option<String>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::models::active_version(c).await;
+    }
     let row: Option<(String,)> = sqlx::query_as("SELECT version FROM active_model WHERE id = 1")
         .fetch_optional(conn)
         .await?;
@@ -114,6 +129,9 @@ pub async fn active_version(conn: &mut Conn) -> Result<Option<String>, StoreErro
 
 /// Makes `version` the active one (it must exist).
 pub async fn activate(conn: &mut Conn, version: &str) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::models::activate(c, version).await;
+    }
     sqlx::query(
         "INSERT INTO active_model (id, version) VALUES (1, ?1)
          ON CONFLICT (id) DO UPDATE SET version = excluded.version,
@@ -127,6 +145,9 @@ pub async fn activate(conn: &mut Conn, version: &str) -> Result<(), StoreError> 
 
 /// Number of stored versions.
 pub async fn count(conn: &mut Conn) -> Result<usize, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::models::count(c).await;
+    }
     let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM graph_models")
         .fetch_one(conn)
         .await?;
@@ -136,6 +157,9 @@ pub async fn count(conn: &mut Conn) -> Result<usize, StoreError> {
 /// Deletes versions beyond the `keep` newest, never the active one nor one a running training
 /// run names; returns how many were deleted.
 pub async fn prune(conn: &mut Conn, keep: usize) -> Result<u64, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::models::prune(c, keep).await;
+    }
     let done = sqlx::query(
         "DELETE FROM graph_models
          WHERE version NOT IN (SELECT version FROM active_model)

@@ -64,7 +64,7 @@ pub struct NewRun<'a> {
     pub iterations: usize,
 }
 
-type Row = (
+pub(super) type Row = (
     i64,
     String,
     String,
@@ -81,7 +81,7 @@ type Row = (
     Option<String>,
 );
 
-const SELECT: &str =
+pub(super) const SELECT: &str =
     "SELECT id, status, trigger, config, library_fingerprint, skills, iteration, iterations,
         losses, curve, model_version, error, created_at, finished_at
     FROM training_runs";
@@ -90,7 +90,7 @@ fn parse_json(text: &str) -> Result<serde_json::Value, StoreError> {
     serde_json::from_str(text).map_err(|e| StoreError::corrupt("training_runs", e))
 }
 
-fn record(row: Row) -> Result<RunRecord, StoreError> {
+pub(super) fn record(row: Row) -> Result<RunRecord, StoreError> {
     let (
         id,
         status,
@@ -127,6 +127,9 @@ fn record(row: Row) -> Result<RunRecord, StoreError> {
 
 /// Inserts a `running` run and returns its id.
 pub async fn insert(conn: &mut Conn, run: &NewRun<'_>) -> Result<i64, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::runs::insert(c, run).await;
+    }
     let done = sqlx::query(
         "INSERT INTO training_runs (status, trigger, config, library_fingerprint, skills, iterations)
          VALUES ('running', ?1, ?2, ?3, ?4, ?5)",
@@ -149,6 +152,9 @@ pub async fn progress(
     losses: &serde_json::Value,
     curve: &serde_json::Value,
 ) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::runs::progress(c, id, iteration, losses, curve).await;
+    }
     sqlx::query("UPDATE training_runs SET iteration = ?2, losses = ?3, curve = ?4 WHERE id = ?1 AND status = 'running'")
         .bind(id)
         .bind(iteration as i64)
@@ -161,6 +167,9 @@ pub async fn progress(
 
 /// Marks a run succeeded with the version it produced.
 pub async fn succeed(conn: &mut Conn, id: i64, model_version: &str) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::runs::succeed(c, id, model_version).await;
+    }
     sqlx::query(
         "UPDATE training_runs SET status = 'succeeded', model_version = ?2,
              finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
@@ -175,6 +184,9 @@ pub async fn succeed(conn: &mut Conn, id: i64, model_version: &str) -> Result<()
 
 /// Marks a run failed with the reason.
 pub async fn fail(conn: &mut Conn, id: i64, error: &str) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::runs::fail(c, id, error).await;
+    }
     sqlx::query(
         "UPDATE training_runs SET status = 'failed', error = ?2,
              finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
@@ -189,6 +201,9 @@ pub async fn fail(conn: &mut Conn, id: i64, error: &str) -> Result<(), StoreErro
 
 /// Fails every run still marked running (the process that ran it is gone); returns how many.
 pub async fn fail_unfinished(conn: &mut Conn, reason: &str) -> Result<u64, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::runs::fail_unfinished(c, reason).await;
+    }
     let done = sqlx::query(
         "UPDATE training_runs SET status = 'failed', error = ?1,
              finished_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
@@ -201,6 +216,9 @@ pub async fn fail_unfinished(conn: &mut Conn, reason: &str) -> Result<u64, Store
 }
 
 pub async fn get(conn: &mut Conn, id: i64) -> Result<Option<RunRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::runs::get(c, id).await;
+    }
     let row: Option<Row> = sqlx::query_as(&format!("{SELECT} WHERE id = ?1"))
         .bind(id)
         .fetch_optional(conn)
@@ -214,6 +232,9 @@ pub async fn list(
     limit: usize,
     offset: usize,
 ) -> Result<(Vec<RunRecord>, usize), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::runs::list(c, limit, offset).await;
+    }
     let (total,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM training_runs")
         .fetch_one(&mut *conn)
         .await?;

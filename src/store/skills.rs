@@ -15,7 +15,7 @@ pub enum SkillStatus {
 }
 
 impl SkillStatus {
-    fn as_str(self) -> &'static str {
+    pub(super) fn as_str(self) -> &'static str {
         match self {
             SkillStatus::Active => "active",
             SkillStatus::Retired => "retired",
@@ -85,7 +85,7 @@ pub struct SkillFilter {
     pub offset: usize,
 }
 
-type Row = (
+pub(super) type Row = (
     String,
     String,
     String,
@@ -102,13 +102,13 @@ type Row = (
     Option<String>,
 );
 
-const SELECT: &str = "SELECT s.name, s.environment, s.task, t.family, s.obs_dim, s.act_dim, s.weights_sha256, w.size,
+pub(super) const SELECT: &str = "SELECT s.name, s.environment, s.task, t.family, s.obs_dim, s.act_dim, s.weights_sha256, w.size,
         s.metrics, s.curve IS NOT NULL, s.provenance, s.status, s.created_at, s.retired_at
     FROM skills s
     JOIN task_classes t ON t.name = s.task
     LEFT JOIN weights w ON w.sha256 = s.weights_sha256";
 
-fn record(row: Row) -> Result<SkillRecord, StoreError> {
+pub(super) fn record(row: Row) -> Result<SkillRecord, StoreError> {
     let (
         name,
         environment,
@@ -160,6 +160,9 @@ fn record(row: Row) -> Result<SkillRecord, StoreError> {
 
 /// Stores a weights blob (once per content) and inserts the skill row.
 pub async fn insert(conn: &mut Conn, skill: &NewSkill<'_>) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::skills::insert(c, skill).await;
+    }
     if let Some((sha, bytes)) = skill.weights {
         sqlx::query("INSERT INTO weights (sha256, size, bytes) VALUES (?1, ?2, ?3) ON CONFLICT (sha256) DO NOTHING")
             .bind(sha)
@@ -187,6 +190,9 @@ pub async fn insert(conn: &mut Conn, skill: &NewSkill<'_>) -> Result<(), StoreEr
 }
 
 pub async fn get(conn: &mut Conn, name: &str) -> Result<Option<SkillRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::skills::get(c, name).await;
+    }
     let row: Option<Row> = sqlx::query_as(&format!("{SELECT} WHERE s.name = ?1"))
         .bind(name)
         .fetch_optional(conn)
@@ -220,6 +226,9 @@ pub async fn list(
     conn: &mut Conn,
     filter: &SkillFilter,
 ) -> Result<(Vec<SkillRecord>, usize), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::skills::list(c, filter).await;
+    }
     let mut count =
         QueryBuilder::new("SELECT COUNT(*) FROM skills s JOIN task_classes t ON t.name = s.task");
     push_filters(&mut count, filter);
@@ -238,6 +247,9 @@ pub async fn list(
 
 /// Marks an active skill retired; `false` when it was not active.
 pub async fn retire(conn: &mut Conn, name: &str) -> Result<bool, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::skills::retire(c, name).await;
+    }
     let done = sqlx::query(
         "UPDATE skills SET status = 'retired', retired_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
          WHERE name = ?1 AND status = 'active'",
@@ -250,6 +262,9 @@ pub async fn retire(conn: &mut Conn, name: &str) -> Result<bool, StoreError> {
 
 /// Number of active skills.
 pub async fn count_active(conn: &mut Conn) -> Result<usize, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::skills::count_active(c).await;
+    }
     let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM skills WHERE status = 'active'")
         .fetch_one(conn)
         .await?;
@@ -258,6 +273,9 @@ pub async fn count_active(conn: &mut Conn) -> Result<usize, StoreError> {
 
 /// The safetensors bytes of a skill's weights.
 pub async fn weights(conn: &mut Conn, sha256: &str) -> Result<Option<Vec<u8>>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::skills::weights(c, sha256).await;
+    }
     let row: Option<(Vec<u8>,)> = sqlx::query_as("SELECT bytes FROM weights WHERE sha256 = ?1")
         .bind(sha256)
         .fetch_optional(conn)
@@ -267,6 +285,9 @@ pub async fn weights(conn: &mut Conn, sha256: &str) -> Result<Option<Vec<u8>>, S
 
 /// The training reward curve (CSV) of a skill.
 pub async fn curve(conn: &mut Conn, name: &str) -> Result<Option<String>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::skills::curve(c, name).await;
+    }
     let row: Option<(Option<String>,)> = sqlx::query_as("SELECT curve FROM skills WHERE name = ?1")
         .bind(name)
         .fetch_optional(conn)

@@ -40,6 +40,9 @@ pub async fn insert(
     role: Role,
     token_sha256: &str,
 ) -> Result<(), StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::tokens::insert(c, name, role, token_sha256).await;
+    }
     // A hash stored already (a configured token, possibly revoked) stays as it is.
     sqlx::query(
         "INSERT INTO api_tokens (name, role, token_sha256) VALUES (?1, ?2, ?3)
@@ -53,7 +56,7 @@ pub async fn insert(
     Ok(())
 }
 
-fn role(text: &str) -> Result<Role, StoreError> {
+pub(super) fn role(text: &str) -> Result<Role, StoreError> {
     Role::parse(text)
         .ok_or_else(|| StoreError::corrupt("api_tokens", format!("unknown role `{text}`")))
 }
@@ -63,6 +66,9 @@ pub async fn role_of(
     conn: &mut Conn,
     token_sha256: &str,
 ) -> Result<Option<(i64, Role)>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::tokens::role_of(c, token_sha256).await;
+    }
     let row: Option<(i64, String)> = sqlx::query_as(
         "SELECT id, role FROM api_tokens WHERE token_sha256 = ?1 AND revoked_at IS NULL",
     )
@@ -84,6 +90,9 @@ pub struct TokenRecord {
 
 /// Every token, oldest first.
 pub async fn list(conn: &mut Conn) -> Result<Vec<TokenRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::tokens::list(c).await;
+    }
     let rows: Vec<(i64, String, String, String, Option<String>)> =
         sqlx::query_as("SELECT id, name, role, created_at, revoked_at FROM api_tokens ORDER BY id")
             .fetch_all(conn)
@@ -103,6 +112,9 @@ pub async fn list(conn: &mut Conn) -> Result<Vec<TokenRecord>, StoreError> {
 
 /// Revokes token `id`; `None` when there is no such token. Revoking twice keeps the first time.
 pub async fn revoke(conn: &mut Conn, id: i64) -> Result<Option<TokenRecord>, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::tokens::revoke(c, id).await;
+    }
     sqlx::query(
         "UPDATE api_tokens SET revoked_at = strftime('%Y-%m-%dT%H:%M:%fZ', 'now')
          WHERE id = ?1 AND revoked_at IS NULL",
@@ -115,6 +127,9 @@ pub async fn revoke(conn: &mut Conn, id: i64) -> Result<Option<TokenRecord>, Sto
 
 /// Whether any token has this role.
 pub async fn any_with_role(conn: &mut Conn, role: Role) -> Result<bool, StoreError> {
+    if let Some(c) = conn.pg() {
+        return super::postgres::tokens::any_with_role(c, role).await;
+    }
     let (n,): (i64,) =
         sqlx::query_as("SELECT COUNT(*) FROM api_tokens WHERE role = ?1 AND revoked_at IS NULL")
             .bind(role.as_str())

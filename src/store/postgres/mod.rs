@@ -1,0 +1,31 @@
+//! The PostgreSQL twins of the row functions (same names, same meanings, same row types as the
+//! SQLite ones in the parent modules), plus the locks and channels replicas coordinate with.
+
+pub mod jobs;
+pub mod library;
+pub mod models;
+pub mod runs;
+pub mod skills;
+pub mod tokens;
+
+use sqlx::PgConnection;
+
+use super::StoreError;
+
+/// Key of the transaction-scoped advisory lock every write transaction takes first: writes are
+/// serialised across all replicas as SQLite's single writer serialises them in one process.
+pub const WRITE_LOCK: i64 = 0x736b_696c_6c01;
+/// Key of the session advisory lock held by the one replica running a training run.
+pub const TRAINING_LOCK: i64 = 0x736b_696c_6c02;
+/// NOTIFY channel of activations (payload: the activated version).
+pub const ACTIVATION_CHANNEL: &str = "skillgraph_activation";
+/// NOTIFY channel of token revocations (payload: the token id).
+pub const TOKENS_CHANNEL: &str = "skillgraph_tokens";
+
+pub(super) async fn take_write_lock(conn: &mut PgConnection) -> Result<(), StoreError> {
+    sqlx::query("SELECT pg_advisory_xact_lock($1)")
+        .bind(WRITE_LOCK)
+        .execute(conn)
+        .await?;
+    Ok(())
+}
