@@ -460,3 +460,49 @@ impl TrainingLock {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn versions(dir: &str) -> Vec<String> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+        let mut v: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| {
+                let name = e.unwrap().file_name().to_string_lossy().into_owned();
+                name.strip_suffix(".sql")
+                    .and_then(|n| n.split('_').next())
+                    .map(str::to_string)
+            })
+            .collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn each_sqlite_migration_has_its_postgres_twin() {
+        let sqlite = versions("migrations");
+        assert!(!sqlite.is_empty());
+        assert_eq!(sqlite, versions("migrations/postgres"));
+    }
+
+    #[test]
+    fn database_urls_name_their_backend() {
+        assert_eq!(
+            Location::parse("postgres://u:p@db:5432/sg").unwrap(),
+            Location::Postgres("postgres://u:p@db:5432/sg".into())
+        );
+        assert!(matches!(
+            Location::parse("postgresql://db/sg"),
+            Ok(Location::Postgres(_))
+        ));
+        assert_eq!(
+            Location::parse("sqlite:/var/sg.db").unwrap(),
+            Location::Sqlite("/var/sg.db".into())
+        );
+        assert!(Location::parse("sqlite:").is_err());
+        let err = Location::parse("mysql://u:secret@db/sg").unwrap_err();
+        assert!(err.contains("u:***@db") && !err.contains("secret"), "{err}");
+    }
+}

@@ -112,11 +112,13 @@ async fn first_start_writes_an_operator_token_readable_only_by_the_owner() {
             .and_then(|c| c.role),
         Some(Role::Operator)
     );
-    let (stored,): (String,) =
+    let mut conn = app.service.store().read().await.unwrap();
+    let (stored,): (String,) = crate::on_backend!(conn, |c| {
         sqlx::query_as("SELECT token_sha256 FROM api_tokens WHERE role = 'operator'")
-            .fetch_one(&mut *app.service.store().read().await.unwrap())
+            .fetch_one(c)
             .await
-            .unwrap();
+            .unwrap()
+    });
     assert_ne!(stored, app.operator, "tokens are stored hashed");
     app.stop().await;
 }
@@ -138,6 +140,7 @@ async fn token_create_prints_a_working_token_once() {
     let out = Command::new(env!("CARGO_BIN_EXE_skillgraph"))
         .args(["token", "create", "--role", "worker", "--data-dir"])
         .arg(app.data_dir.path())
+        .args(crate::helpers::database_args(app.data_dir.path()))
         .output()
         .unwrap();
     assert!(

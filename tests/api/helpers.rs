@@ -2,6 +2,10 @@
 //! directory; `spawn_child()` runs the binary as a child process. Trained graph models are cached
 //! under the target directory, keyed by the library, the protocol and the training code.
 //! Logs are silent unless `TEST_LOG` is set.
+//!
+//! The backend: SQLite files by default; with `TEST_POSTGRES_URL` set (a PostgreSQL
+//! URL whose role may create databases), every data directory gets its own fresh PostgreSQL
+//! database instead (`sgtest_<hash of the directory>`), so the same tests run on both backends.
 
 use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
@@ -23,6 +27,70 @@ use skillgraph::service::auth::create_token;
 use skillgraph::service::Service;
 use skillgraph::store::tokens::Role;
 use tokio::sync::oneshot;
+
+/// The PostgreSQL server the tests run on instead of SQLite, if any.
+pub fn postgres_base() -> Option<String> {
+    std::env::var("TEST_POSTGRES_URL")
+        .ok()
+        .filter(|u| !u.is_empty())
+}
+
+/// On PostgreSQL, the URL of the database of `data_dir` (created when missing); `None` on SQLite.
+pub async fn database_for(data_dir: &Path) -> Option<String> {
+    use sqlx::Connection;
+    let base = postgres_base()?;
+    let digest = hex::encode(Sha256::digest(data_dir.as_os_str().as_encoded_bytes()));
+    let name = format!("sgtest_{}", &digest[..24]);
+    let mut admin = sqlx::PgConnection::connect(&base).await.unwrap();
+    let exists: Option<(i32,)> = sqlx::query_as("SELECT 1 FROM pg_database WHERE datname = $1")
+        .bind(&name)
+        .fetch_optional(&mut admin)
+        .await
+        .unwrap();
+    if exists.is_none() {
+        sqlx::query(&format!("CREATE DATABASE {name}"))
+            .execute(&mut admin)
+            .await
+            .unwrap();
+    }
+    admin.close().await.unwrap();
+    let (server, _) = base.rsplit_once('/').expect("a postgres URL names a database");
+    Some(format!("{server}/{name}"))
+}
+
+/// [`database_for`] from synchronous code.
+pub fn database_for_blocking(data_dir: &Path) -> Option<String> {
+    postgres_base()?;
+    let dir = data_dir.to_path_buf();
+    std::thread::spawn(move || {
+        tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap()
+            .block_on(database_for(&dir))
+    })
+    .join()
+    .unwrap()
+}
+
+/// `--database-url URL` for a command on `data_dir`'s database (nothing on SQLite).
+pub fn database_args(data_dir: &Path) -> Vec<String> {
+    match database_for_blocking(data_dir) {
+        Some(url) => vec!["--database-url".into(), url],
+        None => Vec::new(),
+    }
+}
+
+/// Runs `$body` with `$c` bound to the connection of either backend (for portable SQL).
+#[macro_export]
+macro_rules! on_backend {
+    ($conn:expr, |$c:ident| $body:expr) => {
+        match $conn.backend() {
+            skillgraph::store::Backend::Sqlite($c) => $body,
+            skillgraph::store::Backend::Postgres($c) => $body,
+        }
+    };
+}
 
 /// How long a test waits for a server or a run before failing.
 pub const WAIT: Duration = Duration::from_secs(900);
@@ -262,6 +330,7 @@ pub async fn spawn_server(
     init_logs();
     let data_dir = tempfile::tempdir().unwrap();
     let mut config = test_config(data_dir.path(), library_dir, model);
+    config.database_url = database_for(data_dir.path()).await;
     adjust(&mut config);
     let configured = config.auth.operator_token.clone();
     let server = Server::build(config).await.unwrap();
@@ -395,6 +464,7 @@ impl TestApp {
 
 pub async fn db_digest(store: &skillgraph::store::Store) -> String {
     let mut conn = store.read().await.unwrap();
+    on_backend!(conn, |c| {
     let mut out = String::new();
     let tables = [
         "feature_schema",
@@ -410,22 +480,22 @@ pub async fn db_digest(store: &skillgraph::store::Store) -> String {
     ];
     for t in tables {
         let (n,): (i64,) = sqlx::query_as(&format!("SELECT COUNT(*) FROM {t}"))
-            .fetch_one(&mut *conn)
+            .fetch_one(&mut *c)
             .await
             .unwrap();
         out.push_str(&format!("{t}={n};"));
     }
     let (schema,): (String,) = sqlx::query_as("SELECT body FROM feature_schema")
-        .fetch_one(&mut *conn)
+        .fetch_one(&mut *c)
         .await
         .unwrap();
     let skills: Vec<(String, String)> =
         sqlx::query_as("SELECT name, status FROM skills ORDER BY id")
-            .fetch_all(&mut *conn)
+            .fetch_all(&mut *c)
             .await
             .unwrap();
     let active: Option<(String,)> = sqlx::query_as("SELECT version FROM active_model")
-        .fetch_optional(&mut *conn)
+        .fetch_optional(&mut *c)
         .await
         .unwrap();
     out.push_str(&format!(
@@ -433,6 +503,7 @@ pub async fn db_digest(store: &skillgraph::store::Store) -> String {
         hex::encode(Sha256::digest(schema))
     ));
     out
+    })
 }
 
 /// Safetensors networks for a skill: actor obs_dim → 16 → act_dim, critic obs+act → 16 → 1.
@@ -504,6 +575,7 @@ pub fn spawn_child(
             toml_string(&model.display().to_string())
         ))
         .args(["--set", "graph.retrain=\"off\""])
+        .args(database_args(data_dir))
         .args(extra)
         .env_remove("RUST_LOG")
         .stdout(Stdio::piped())
