@@ -352,7 +352,7 @@ async fn job_reads_compute_the_expired_status_without_writing_or_waiting_for_the
             .execute(&mut *tx)
             .await
             .unwrap();
-        tx.commit().await.unwrap();
+        skillgraph::store::commit(tx).await.unwrap();
     }
     // Hold the single writer: reads must not need it.
     let held = app.service.store().begin().await.unwrap();
@@ -469,7 +469,7 @@ async fn finished_jobs_are_pruned_by_age_except_the_record_of_a_library_skill() 
             .execute(&mut *tx)
             .await
             .unwrap();
-        tx.commit().await.unwrap();
+        skillgraph::store::commit(tx).await.unwrap();
     }
     assert_eq!(app.service.prune_finished_jobs().await.unwrap(), 1);
     assert_eq!(app.get(&format!("/v1/jobs/{id}")).await.status(), 404);
