@@ -52,28 +52,6 @@ struct Acknowledged {
     completed: BTreeMap<i64, String>,
 }
 
-fn create_token(data_dir: &Path, role: &str) -> anyhow::Result<String> {
-    let out = Command::new(std::env::current_exe()?)
-        .args([
-            "token",
-            "create",
-            "--role",
-            role,
-            "--name",
-            "crash",
-            "--data-dir",
-        ])
-        .arg(data_dir)
-        .output()?;
-    if !out.status.success() {
-        bail!(
-            "token create failed: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    Ok(String::from_utf8(out.stdout)?.trim().to_string())
-}
-
 fn start(args: &CrashArgs, data_dir: &Path) -> anyhow::Result<ChildServer> {
     let iterations = format!("graph.train.iterations={}", args.iterations);
     spawn_server(
@@ -307,8 +285,8 @@ pub fn run(args: CrashArgs) -> anyhow::Result<()> {
                     .to_string();
                 let t = (
                     operator,
-                    create_token(&data_dir, "query")?,
-                    create_token(&data_dir, "worker")?,
+                    super::create_token(&data_dir, None, "query", "crash")?,
+                    super::create_token(&data_dir, None, "worker", "crash")?,
                 );
                 tokens = Some(t.clone());
                 t

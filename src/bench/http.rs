@@ -12,7 +12,8 @@ use anyhow::{bail, Context};
 use clap::Args;
 
 /// The paper's first worked query (SPEC §3.5): the body every `/v1/query` request sends.
-const QUERY: &str = r#"{"environment": [1, 6], "family": "flocking", "task": [1, 0, 0.4, 3]}"#;
+pub(super) const QUERY: &str =
+    r#"{"environment": [1, 6], "family": "flocking", "task": [1, 0, 0.4, 3]}"#;
 /// Unmeasured requests per connection count before the timed runs, so connection set-up and
 /// allocator growth of the first requests do not count.
 const WARM_UP: Duration = Duration::from_millis(500);
@@ -184,14 +185,15 @@ async fn server_latency(base: &str, route: &str) -> anyhow::Result<(f64, f64)> {
 
 /// What the timed slices of one endpoint at one connection count measured.
 #[derive(Default)]
-struct Run {
-    errors: usize,
-    seconds: f64,
-    latencies_us: Vec<f64>,
+pub(super) struct Run {
+    pub errors: usize,
+    pub seconds: f64,
+    pub latencies_us: Vec<f64>,
 }
 
 impl Run {
-    fn percentile_ms(&self, q: f64) -> f64 {
+    /// The `q` quantile of the latencies in ms (sort them first).
+    pub fn percentile_ms(&self, q: f64) -> f64 {
         if self.latencies_us.is_empty() {
             return f64::NAN;
         }
@@ -199,7 +201,7 @@ impl Run {
         self.latencies_us[i] / 1e3
     }
 
-    fn rps(&self) -> f64 {
+    pub fn rps(&self) -> f64 {
         self.latencies_us.len() as f64 / self.seconds
     }
 
@@ -230,20 +232,22 @@ const ENDPOINTS: [Endpoint; 2] = [
     },
 ];
 
-/// Every client sends requests back to back on its own keep-alive connection for `duration`.
-async fn load(
+/// Every client sends requests back to back on its own keep-alive connection for `duration`;
+/// client `i` sends to `urls[i % urls.len()]` (one URL per server when several share the load).
+pub(super) async fn load(
     clients: &[reqwest::Client],
-    url: &str,
+    urls: &[String],
     body: Option<&'static str>,
     duration: Duration,
 ) -> anyhow::Result<Run> {
-    let url: Arc<str> = Arc::from(url);
+    let urls: Vec<Arc<str>> = urls.iter().map(|u| Arc::from(u.as_str())).collect();
     let started = Instant::now();
     let deadline = started + duration;
     let tasks: Vec<_> = clients
         .iter()
-        .map(|client| {
-            let (client, url) = (client.clone(), Arc::clone(&url));
+        .enumerate()
+        .map(|(i, client)| {
+            let (client, url) = (client.clone(), Arc::clone(&urls[i % urls.len()]));
             tokio::spawn(async move {
                 let (mut latencies, mut errors) = (Vec::new(), 0usize);
                 while Instant::now() < deadline {
@@ -315,7 +319,7 @@ pub fn run(args: HttpBenchArgs) -> anyhow::Result<()> {
             for e in &ENDPOINTS {
                 load(
                     clients,
-                    &format!("{}{}", server.base, e.route),
+                    &[format!("{}{}", server.base, e.route)],
                     e.body,
                     WARM_UP,
                 )
@@ -337,7 +341,7 @@ pub fn run(args: HttpBenchArgs) -> anyhow::Result<()> {
                     runs[i].add(
                         load(
                             clients,
-                            &format!("{}{}", server.base, e.route),
+                            &[format!("{}{}", server.base, e.route)],
                             e.body,
                             SLICE,
                         )

@@ -5,9 +5,14 @@ pub mod graph;
 pub mod http;
 pub mod marl;
 pub mod retrain;
+pub mod scale;
 pub mod sim;
 pub mod soak;
 
+use std::path::Path;
+use std::process::Command;
+
+use anyhow::bail;
 use clap::Subcommand;
 
 #[derive(Debug, Subcommand)]
@@ -28,6 +33,9 @@ pub enum BenchCommand {
     /// Crash safety: SIGKILL `serve` at random moments during uploads, a retrain and a job
     /// completion, check the database after each kill and restart (not part of the test suite).
     Crash(crash::CrashArgs),
+    /// Replicas on one PostgreSQL: query throughput of 1 vs N replicas, time from an activation
+    /// to every replica, latency of the database paths on SQLite vs PostgreSQL.
+    Scale(scale::ScaleArgs),
 }
 
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
@@ -39,5 +47,38 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Retrain(args) => retrain::run(args),
         BenchCommand::Soak(args) => soak::run(args),
         BenchCommand::Crash(args) => crash::run(args),
+        BenchCommand::Scale(args) => scale::run(args),
     }
+}
+
+/// A new API token of `role` in the service database of `data_dir` (or `database_url`), made
+/// with `skillgraph token create`, as an operator would.
+fn create_token(
+    data_dir: &Path,
+    database_url: Option<&str>,
+    role: &str,
+    name: &str,
+) -> anyhow::Result<String> {
+    let mut cmd = Command::new(std::env::current_exe()?);
+    cmd.args([
+        "token",
+        "create",
+        "--role",
+        role,
+        "--name",
+        name,
+        "--data-dir",
+    ])
+    .arg(data_dir);
+    if let Some(url) = database_url {
+        cmd.args(["--database-url", url]);
+    }
+    let out = cmd.output()?;
+    if !out.status.success() {
+        bail!(
+            "token create failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    Ok(String::from_utf8(out.stdout)?.trim().to_string())
 }

@@ -6,7 +6,6 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::process::Command;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -221,28 +220,6 @@ async fn send(
     }
 }
 
-fn create_token(data_dir: &std::path::Path, role: &str) -> anyhow::Result<String> {
-    let out = Command::new(std::env::current_exe()?)
-        .args([
-            "token",
-            "create",
-            "--role",
-            role,
-            "--name",
-            "soak",
-            "--data-dir",
-        ])
-        .arg(data_dir)
-        .output()?;
-    if !out.status.success() {
-        bail!(
-            "token create failed: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    Ok(String::from_utf8(out.stdout)?.trim().to_string())
-}
-
 async fn succeeded_jobs(client: &reqwest::Client, base: &str) -> anyhow::Result<u64> {
     let page: Value = client
         .get(format!("{base}/v1/jobs?status=succeeded&limit=1"))
@@ -288,7 +265,7 @@ pub fn run(args: SoakArgs) -> anyhow::Result<()> {
     runtime.block_on(async move {
         wait_ready(&base).await?;
         let tokens = (0..QUERY_TOKENS)
-            .map(|_| create_token(server.data_dir.as_path(), "query"))
+            .map(|_| super::create_token(server.data_dir.as_path(), None, "query", "soak"))
             .collect::<anyhow::Result<Vec<_>>>()?;
         let weights = std::fs::read(args.library.join("floc_3_fixed.safetensors"))
             .context("reading floc_3_fixed.safetensors of the library")?;

@@ -287,8 +287,8 @@ impl Service {
 
     /// The body of a run, on a blocking thread. With a model `from`, the run starts warm from it
     /// (its encoders and the vectors of unchanged skills, `TrainConfig::warm`) unless the schema
-    /// or encoder shape changed; a warm run that misses the quality stop rule is followed by a
-    /// cold one. Each fallback is logged with its reason.
+    /// or encoder shape changed; a warm run that misses its bar (`Quality::holds_against` the
+    /// model it started from) is followed by a cold one. Each fallback is logged with its reason.
     fn run_training(
         &self,
         runtime: &Handle,
@@ -315,7 +315,7 @@ impl Service {
             match (from, blocker) {
                 (Some(m), None) => {
                     let warm = train_warm(library, &cfg.warm(), m, &mut report)?;
-                    if warm.quality().meets_stop_rule() {
+                    if warm.quality().holds_against(Some(m.quality())) {
                         return Ok(warm);
                     }
                     tracing::info!(

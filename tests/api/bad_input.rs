@@ -156,6 +156,52 @@ fn cases() -> Vec<Case> {
             400,
             Some("task[2]"),
         ),
+        // Out of each feature's declared domain (skills/library.json): refused at the edge, so no
+        // refine job is queued (the operator token could enqueue one) and nothing is stored.
+        case(
+            "negative arena length",
+            "POST",
+            "/v1/query",
+            Json(json!({"environment": [1, -6], "family": "flocking", "task": [1, 0, 0.4, 3]})),
+            422,
+            Some("environment[1]"),
+        ),
+        case(
+            "boundary between its codes",
+            "POST",
+            "/v1/query",
+            Json(json!({"environment": [0.5, 6], "family": "flocking", "task": [1, 0, 0.4, 3]})),
+            422,
+            Some("environment[0]"),
+        ),
+        case(
+            "a billion opponents",
+            "POST",
+            "/v1/query",
+            Json(
+                json!({"environment": [1, 6], "family": "adversarial", "task": [1, 0, 1, 1e9, 0.3]}),
+            ),
+            422,
+            Some("task[3]"),
+        ),
+        case(
+            "d_ref of 1e308",
+            "POST",
+            "/v1/query",
+            Json(q(json!([1, 0, 1e308, 3]))),
+            422,
+            Some("task[2]"),
+        ),
+        case(
+            "d_ref of 1e308 in an act query",
+            "POST",
+            "/v1/act",
+            Json(
+                json!({"observations": [vec![0.0; 28]], "query": {"environment": [1, 6], "family": "flocking", "task": [1, 0, 1e308, 3]}}),
+            ),
+            422,
+            Some("task[2]"),
+        ),
         case(
             "alpha_high above 1",
             "POST",

@@ -11,12 +11,11 @@ use reqwest::multipart::{Form, Part};
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 use skillgraph::service::weights;
-use skillgraph::store::Store;
 use tokio::sync::Mutex;
 
 use crate::helpers::{
-    db_digest, flocking_skill, skill_weights, small_library_dir, small_model, spawn_child,
-    wait_ready, WAIT,
+    db_digest, flocking_skill, open_store, skill_weights, small_library_dir, small_model,
+    spawn_child, wait_ready, WAIT,
 };
 
 /// name, obs_dim, act_dim, weights_sha256, weight bytes
@@ -24,21 +23,18 @@ type SkillWeights = (String, i64, i64, Option<String>, Option<Vec<u8>>);
 
 /// Opens the database of a stopped server and checks it: integrity, and every skill whole.
 async fn check_database(data_dir: &Path) -> usize {
-    let store = Store::open(&data_dir.join("skillgraph.sqlite"))
-        .await
-        .unwrap();
-    assert!(
-        store.integrity_ok().await.unwrap(),
-        "PRAGMA integrity_check"
-    );
+    let store = open_store(data_dir).await;
+    assert!(store.integrity_ok().await.unwrap(), "integrity check");
     let mut conn = store.read().await.unwrap();
-    let rows: Vec<SkillWeights> = sqlx::query_as(
-        "SELECT s.name, s.obs_dim, s.act_dim, s.weights_sha256, w.bytes FROM skills s
-         LEFT JOIN weights w ON w.sha256 = s.weights_sha256 ORDER BY s.id",
-    )
-    .fetch_all(&mut *conn)
-    .await
-    .unwrap();
+    let rows: Vec<SkillWeights> = crate::on_backend!(conn, |c| {
+        sqlx::query_as(
+            "SELECT s.name, s.obs_dim, s.act_dim, s.weights_sha256, w.bytes FROM skills s
+             LEFT JOIN weights w ON w.sha256 = s.weights_sha256 ORDER BY s.id",
+        )
+        .fetch_all(&mut *c)
+        .await
+        .unwrap()
+    });
     for (name, obs, act, sha, bytes) in &rows {
         if let Some(sha) = sha {
             let bytes = bytes
@@ -52,13 +48,15 @@ async fn check_database(data_dir: &Path) -> usize {
             weights::check(bytes, *obs as usize, *act as usize, usize::MAX).unwrap();
         }
     }
-    let (orphans,): (i64,) = sqlx::query_as(
-        "SELECT COUNT(*) FROM skills s WHERE NOT EXISTS (SELECT 1 FROM task_classes t WHERE t.name = s.task)
-             OR NOT EXISTS (SELECT 1 FROM env_classes e WHERE e.name = s.environment)",
-    )
-    .fetch_one(&mut *conn)
-    .await
-    .unwrap();
+    let (orphans,): (i64,) = crate::on_backend!(conn, |c| {
+        sqlx::query_as(
+            "SELECT COUNT(*) FROM skills s WHERE NOT EXISTS (SELECT 1 FROM task_classes t WHERE t.name = s.task)
+                 OR NOT EXISTS (SELECT 1 FROM env_classes e WHERE e.name = s.environment)",
+        )
+        .fetch_one(&mut *c)
+        .await
+        .unwrap()
+    });
     assert_eq!(orphans, 0);
     drop(conn);
     store.close().await;
@@ -181,9 +179,7 @@ async fn kill_during_training_keeps_the_active_model() {
     }
     kill_hard(&mut server.child);
     check_database(dir.path()).await;
-    let store = Store::open(&dir.path().join("skillgraph.sqlite"))
-        .await
-        .unwrap();
+    let store = open_store(dir.path()).await;
     let digest = db_digest(&store).await;
     assert!(digest.contains("graph_models=1;"), "{digest}");
     store.close().await;
@@ -253,15 +249,16 @@ async fn sigterm_stops_the_server_promptly_even_during_training() {
     };
     assert!(status.success(), "{status}");
     check_database(dir.path()).await;
-    let store = Store::open(&dir.path().join("skillgraph.sqlite"))
-        .await
-        .unwrap();
-    let (run_status, error): (String, Option<String>) =
-        sqlx::query_as("SELECT status, error FROM training_runs WHERE id = ?1")
+    let store = open_store(dir.path()).await;
+    let mut conn = store.read().await.unwrap();
+    let (run_status, error): (String, Option<String>) = crate::on_backend!(conn, |c| {
+        sqlx::query_as("SELECT status, error FROM training_runs WHERE id = $1")
             .bind(id)
-            .fetch_one(&mut *store.read().await.unwrap())
+            .fetch_one(&mut *c)
             .await
-            .unwrap();
+            .unwrap()
+    });
+    drop(conn);
     assert_eq!(run_status, "failed");
     assert!(error.unwrap().contains("shut down"));
     store.close().await;

@@ -54,7 +54,9 @@ pub async fn database_for(data_dir: &Path) -> Option<String> {
             .unwrap();
     }
     admin.close().await.unwrap();
-    let (server, _) = base.rsplit_once('/').expect("a postgres URL names a database");
+    let (server, _) = base
+        .rsplit_once('/')
+        .expect("a postgres URL names a database");
     Some(format!("{server}/{name}"))
 }
 
@@ -79,6 +81,31 @@ pub fn database_args(data_dir: &Path) -> Vec<String> {
         Some(url) => vec!["--database-url".into(), url],
         None => Vec::new(),
     }
+}
+
+/// Opens the database of `data_dir` (its SQLite file, or its PostgreSQL database when
+/// `TEST_POSTGRES_URL` is set), e.g. to inspect a stopped server's data.
+pub async fn open_store(data_dir: &Path) -> skillgraph::store::Store {
+    use skillgraph::store::{Location, Store};
+    let location = match database_for(data_dir).await {
+        Some(url) => Location::Postgres(url),
+        None => Location::Sqlite(data_dir.join("skillgraph.sqlite")),
+    };
+    Store::open_at(&location).await.unwrap()
+}
+
+/// Runs one statement (parameters `$1`, `$2`, … on both backends) with integer parameters in a
+/// write transaction of `store`.
+pub async fn execute(store: &skillgraph::store::Store, sql: &str, params: &[i64]) {
+    let mut tx = store.begin().await.unwrap();
+    crate::on_backend!(tx, |c| {
+        let mut q = sqlx::query(sql);
+        for p in params {
+            q = q.bind(*p);
+        }
+        q.execute(&mut *c).await.unwrap();
+    });
+    skillgraph::store::commit(tx).await.unwrap();
 }
 
 /// Runs `$body` with `$c` bound to the connection of either backend (for portable SQL).
@@ -465,44 +492,44 @@ impl TestApp {
 pub async fn db_digest(store: &skillgraph::store::Store) -> String {
     let mut conn = store.read().await.unwrap();
     on_backend!(conn, |c| {
-    let mut out = String::new();
-    let tables = [
-        "feature_schema",
-        "env_classes",
-        "task_classes",
-        "weights",
-        "skills",
-        "training_runs",
-        "graph_models",
-        "active_model",
-        "api_tokens",
-        "jobs",
-    ];
-    for t in tables {
-        let (n,): (i64,) = sqlx::query_as(&format!("SELECT COUNT(*) FROM {t}"))
+        let mut out = String::new();
+        let tables = [
+            "feature_schema",
+            "env_classes",
+            "task_classes",
+            "weights",
+            "skills",
+            "training_runs",
+            "graph_models",
+            "active_model",
+            "api_tokens",
+            "jobs",
+        ];
+        for t in tables {
+            let (n,): (i64,) = sqlx::query_as(&format!("SELECT COUNT(*) FROM {t}"))
+                .fetch_one(&mut *c)
+                .await
+                .unwrap();
+            out.push_str(&format!("{t}={n};"));
+        }
+        let (schema,): (String,) = sqlx::query_as("SELECT body FROM feature_schema")
             .fetch_one(&mut *c)
             .await
             .unwrap();
-        out.push_str(&format!("{t}={n};"));
-    }
-    let (schema,): (String,) = sqlx::query_as("SELECT body FROM feature_schema")
-        .fetch_one(&mut *c)
-        .await
-        .unwrap();
-    let skills: Vec<(String, String)> =
-        sqlx::query_as("SELECT name, status FROM skills ORDER BY id")
-            .fetch_all(&mut *c)
+        let skills: Vec<(String, String)> =
+            sqlx::query_as("SELECT name, status FROM skills ORDER BY id")
+                .fetch_all(&mut *c)
+                .await
+                .unwrap();
+        let active: Option<(String,)> = sqlx::query_as("SELECT version FROM active_model")
+            .fetch_optional(&mut *c)
             .await
             .unwrap();
-    let active: Option<(String,)> = sqlx::query_as("SELECT version FROM active_model")
-        .fetch_optional(&mut *c)
-        .await
-        .unwrap();
-    out.push_str(&format!(
-        "{}|{skills:?}|{active:?}",
-        hex::encode(Sha256::digest(schema))
-    ));
-    out
+        out.push_str(&format!(
+            "{}|{skills:?}|{active:?}",
+            hex::encode(Sha256::digest(schema))
+        ));
+        out
     })
 }
 

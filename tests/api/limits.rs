@@ -286,6 +286,7 @@ async fn a_revoked_token_is_refused_on_its_next_request() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_skillgraph"))
         .args(["token", "revoke", &cli_id.to_string(), "--data-dir"])
         .arg(app.data_dir.path())
+        .args(crate::helpers::database_args(app.data_dir.path()))
         .output()
         .unwrap();
     assert!(
@@ -296,6 +297,7 @@ async fn a_revoked_token_is_refused_on_its_next_request() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_skillgraph"))
         .args(["token", "list", "--data-dir"])
         .arg(app.data_dir.path())
+        .args(crate::helpers::database_args(app.data_dir.path()))
         .output()
         .unwrap();
     let listing = String::from_utf8(out.stdout).unwrap();
@@ -320,11 +322,14 @@ async fn a_revoked_token_is_refused_on_its_next_request() {
 
 /// Raw status of job `id` as stored.
 async fn stored_status(app: &TestApp, id: i64) -> String {
-    let (s,): (String,) = sqlx::query_as("SELECT status FROM jobs WHERE id = ?1")
-        .bind(id)
-        .fetch_one(&mut *app.service.store().read().await.unwrap())
-        .await
-        .unwrap();
+    let mut conn = app.service.store().read().await.unwrap();
+    let (s,): (String,) = crate::on_backend!(conn, |c| {
+        sqlx::query_as("SELECT status FROM jobs WHERE id = $1")
+            .bind(id)
+            .fetch_one(c)
+            .await
+            .unwrap()
+    });
     s
 }
 
@@ -345,15 +350,12 @@ async fn job_reads_compute_the_expired_status_without_writing_or_waiting_for_the
         .unwrap();
     let worker = app.token(Role::Worker).await;
     claim(&app, &worker).await;
-    {
-        let mut tx = app.service.store().begin().await.unwrap();
-        sqlx::query("UPDATE jobs SET lease_expires_at = '2000-01-01T00:00:00.000Z' WHERE id = ?1")
-            .bind(id)
-            .execute(&mut *tx)
-            .await
-            .unwrap();
-        skillgraph::store::commit(tx).await.unwrap();
-    }
+    crate::helpers::execute(
+        app.service.store(),
+        "UPDATE jobs SET lease_expires_at = '2000-01-01T00:00:00.000Z' WHERE id = $1",
+        &[id],
+    )
+    .await;
     // Hold the single writer: reads must not need it.
     let held = app.service.store().begin().await.unwrap();
     let started = Instant::now();
@@ -463,14 +465,12 @@ async fn finished_jobs_are_pruned_by_age_except_the_record_of_a_library_skill() 
         0,
         "too young"
     );
-    {
-        let mut tx = app.service.store().begin().await.unwrap();
-        sqlx::query("UPDATE jobs SET updated_at = '2000-01-01T00:00:00.000Z'")
-            .execute(&mut *tx)
-            .await
-            .unwrap();
-        skillgraph::store::commit(tx).await.unwrap();
-    }
+    crate::helpers::execute(
+        app.service.store(),
+        "UPDATE jobs SET updated_at = '2000-01-01T00:00:00.000Z'",
+        &[],
+    )
+    .await;
     assert_eq!(app.service.prune_finished_jobs().await.unwrap(), 1);
     assert_eq!(app.get(&format!("/v1/jobs/{id}")).await.status(), 404);
     app.stop().await;

@@ -13,5 +13,6 @@ mod library;
 mod limits;
 mod openapi;
 mod paper;
+mod replicas;
 mod scenario;
 mod weights;

@@ -59,6 +59,21 @@ impl Quality {
             && self.in_class_selected == self.in_class_points
             && self.min_in_class_score >= bar
     }
+
+    /// The bar of a warm start from a model of quality `before`: the stop rule, or (a starting
+    /// model that did not meet it either) every centre first with S ≥ α_high and an in-class
+    /// fraction at least the starting model's, so a warm retrain never answers worse than the
+    /// model it replaces. Without `before` this is the stop rule.
+    pub fn holds_against(&self, before: Option<&Quality>) -> bool {
+        if self.meets_stop_rule() {
+            return true;
+        }
+        before.is_some_and(|b| {
+            self.all_centres_first
+                && self.min_centre_score >= DEFAULT_ALPHA_HIGH
+                && self.in_class_select_fraction() >= b.in_class_select_fraction()
+        })
+    }
 }
 
 /// Everything about a model except its tensors.

@@ -40,8 +40,14 @@ fn is_false(b: &bool) -> bool {
 }
 
 /// A number as people write it: `10`, not `10.0`.
+/// A value as a message shows it: plain for everyday magnitudes, in exponent form for huge or
+/// tiny ones (1e308 is not written out with 308 zeros).
 fn num(x: f64) -> String {
-    format!("{x}")
+    if x != 0.0 && !(1e-4..1e6).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 impl Feature {
@@ -475,6 +481,16 @@ mod tests {
 
     fn paper() -> Schema {
         crate::library::tests::shipped().schema
+    }
+
+    #[test]
+    fn messages_write_huge_and_tiny_values_in_exponent_form() {
+        assert_eq!(num(1e308), "1e308");
+        assert_eq!(num(-2.5e9), "-2.5e9");
+        assert_eq!(num(1e-7), "1e-7");
+        assert_eq!(num(0.4), "0.4");
+        assert_eq!(num(-6.0), "-6");
+        assert_eq!(num(0.0), "0");
     }
 
     #[test]

@@ -54,8 +54,8 @@ impl Default for EarlyStop {
     }
 }
 
-/// Most iterations of a warm start ([`TrainConfig::warm`]); one that has not met the stop rule by
-/// then is given up for a cold run.
+/// Most iterations of a warm start ([`TrainConfig::warm`]); one that has not met its bar
+/// ([`crate::model::Quality::holds_against`]) by then is given up for a cold run.
 pub const WARM_MAX_ITERATIONS: usize = 60;
 
 /// Score margin above α_high that every in-class point needs before training may stop early.
@@ -189,7 +189,8 @@ impl TrainConfig {
     }
 
     /// The protocol of a warm start from this one: at most [`WARM_MAX_ITERATIONS`] iterations,
-    /// the quality stop rule checked after every iteration.
+    /// the warm bar ([`crate::model::Quality::holds_against`] the starting model) checked after
+    /// every iteration.
     pub fn warm(&self) -> TrainConfig {
         TrainConfig {
             iterations: self.iterations.min(WARM_MAX_ITERATIONS),
@@ -514,7 +515,7 @@ fn run(
             let w = es.check_every;
             if iteration % w == 0 && iteration >= es.min_iterations && iteration < cfg.iterations {
                 let probe = build(&params, Vec::new(), RunStats::placeholder())?;
-                if probe.quality().meets_stop_rule() {
+                if probe.quality().holds_against(warm.map(GraphModel::quality)) {
                     stopped_early = true;
                     break;
                 }

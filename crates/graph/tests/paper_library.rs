@@ -161,6 +161,48 @@ fn an_extreme_in_domain_skill_moves_neither_the_bounds_nor_any_decision() {
 }
 
 #[test]
+fn a_retrain_with_an_extreme_in_domain_skill_keeps_the_paper_cases_and_every_centre() {
+    // As the service retrains after an upload or a refine: warm from the active model, cold
+    // when the warm run misses the quality stop rule.
+    let lib = with_new_skill("floc_far", [4.95, 5.0], [9.5, 10.0]);
+    let t = std::time::Instant::now();
+    let cfg = TrainConfig::default();
+    let model =
+        skillgraph_graph::train::train_warm(&lib, &cfg.warm(), trained(), &mut |_| {}).unwrap();
+    let model = if model.quality().holds_against(Some(trained().quality())) {
+        eprintln!("warm retrain in {:.1}s", t.elapsed().as_secs_f64());
+        model
+    } else {
+        eprintln!(
+            "warm retrain missed the stop rule: {:?}; cold",
+            model.quality()
+        );
+        skillgraph_graph::train::train(&lib, &cfg, &mut |_| {}).unwrap()
+    };
+    let q = model.quality();
+    assert_eq!(q.centres_first, 33, "{q:?}");
+    assert!(q.min_centre_score >= 0.95, "{q:?}");
+    assert_paper_cases(&model, "retrained with floc_far");
+}
+
+/// The model `serve` imports on a fresh data directory (`skills/graph.safetensors`, written by
+/// `graph train --ship`): trained on exactly the shipped library (its fingerprint is checked on
+/// load), and as good as a fresh training.
+#[test]
+fn the_shipped_model_fits_the_shipped_library_and_answers_the_paper_cases() {
+    let path = root()
+        .join("skills")
+        .join(skillgraph_graph::model::SHIPPED_MODEL_FILE);
+    let model = GraphModel::load(&path, &library()).unwrap_or_else(|e| {
+        panic!("{e}: retrain it with `cargo run --release -- graph train --ship`")
+    });
+    let q = model.quality();
+    assert_eq!(q.centres_first, 32, "{q:?}");
+    assert!(q.min_centre_score >= 0.95, "{q:?}");
+    assert_paper_cases(&model, "shipped");
+}
+
+#[test]
 fn model_round_trips_through_safetensors_and_checks_the_library() {
     let model = trained();
     let dir = tempfile::tempdir().unwrap();

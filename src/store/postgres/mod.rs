@@ -19,8 +19,6 @@ pub const WRITE_LOCK: i64 = 0x736b_696c_6c01;
 pub const TRAINING_LOCK: i64 = 0x736b_696c_6c02;
 /// NOTIFY channel of activations (payload: the activated version).
 pub const ACTIVATION_CHANNEL: &str = "skillgraph_activation";
-/// NOTIFY channel of token revocations (payload: the token id).
-pub const TOKENS_CHANNEL: &str = "skillgraph_tokens";
 
 pub(super) async fn take_write_lock(conn: &mut PgConnection) -> Result<(), StoreError> {
     sqlx::query("SELECT pg_advisory_xact_lock($1)")
