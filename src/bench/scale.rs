@@ -19,8 +19,11 @@ use super::http::{load, spawn_server, wait_ready, ChildServer, Run, QUERY};
 const WARM_UP: Duration = Duration::from_millis(500);
 /// Activations timed for the spread figure (its median and maximum are printed).
 const ACTIVATIONS: usize = 5;
-/// The retrain each activation runs: two iterations, no stop rule (a new version, quickly).
-const QUICK_RETRAIN: &str = r#"{"config": {"iterations": 2, "early_stop": null}}"#;
+/// The retrain each activation runs: two iterations, no stop rule, its own seed (training is
+/// deterministic: the same protocol on the same library would give the same version again).
+fn quick_retrain(seed: u64) -> Value {
+    json!({"config": {"iterations": 2, "early_stop": null, "seed": seed}, "cold": true})
+}
 
 #[derive(Debug, Args)]
 pub struct ScaleArgs {
@@ -165,12 +168,12 @@ async fn activation_spread(
     bases: &[&str],
     operator: &str,
     old: &str,
+    seed: u64,
 ) -> anyhow::Result<(String, Duration)> {
     let r = client
         .post(format!("{}/v1/graph/train", bases[0]))
         .bearer_auth(operator)
-        .header("content-type", "application/json")
-        .body(QUICK_RETRAIN)
+        .json(&quick_retrain(seed))
         .send()
         .await?;
     if r.status() != 202 {
@@ -190,7 +193,7 @@ async fn activation_spread(
     });
     let mut seen = Vec::new();
     for p in polls.collect::<Vec<_>>() {
-        seen.push(tokio::time::timeout(Duration::from_secs(600), p).await???);
+        seen.push(tokio::time::timeout(Duration::from_secs(120), p).await.context("no new version within 120 s")???);
     }
     let first = seen.iter().map(|s| s.0).min().context("no replica")?;
     let last = seen.iter().map(|s| s.0).max().context("no replica")?;
@@ -354,8 +357,8 @@ async fn measure(args: &ScaleArgs, url: &str) -> anyhow::Result<()> {
 
     let mut old = version(&client, bases[0]).await?;
     let mut spreads = Vec::new();
-    for _ in 0..ACTIVATIONS {
-        let (new, took) = activation_spread(&client, &bases, &operator, &old).await?;
+    for k in 0..ACTIVATIONS {
+        let (new, took) = activation_spread(&client, &bases, &operator, &old, 1000 + k as u64).await?;
         spreads.push(took.as_secs_f64() * 1e3);
         old = new;
     }
