@@ -33,6 +33,9 @@ pub struct Config {
     pub rate_limit: RateLimitConfig,
     pub graph: GraphConfig,
     pub jobs: JobsConfig,
+    /// Raise glibc's mmap and trim thresholds for the whole process at start
+    /// (`skillgraph_marl::malloc`; the measurement behind the default is in `docs/decisions.md`).
+    pub tune_allocator: bool,
 }
 
 impl Default for Config {
@@ -48,6 +51,7 @@ impl Default for Config {
             rate_limit: RateLimitConfig::default(),
             graph: GraphConfig::default(),
             jobs: JobsConfig::default(),
+            tune_allocator: false,
         }
     }
 }

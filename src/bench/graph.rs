@@ -4,12 +4,12 @@
 //! throughput.
 
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 
-use crate::cli::graph::{paper_queries_path, Paths};
-use crate::graph::decision::DecisionKind;
+use crate::cli::graph::Paths;
 use crate::graph::library::{ClassValue, SkillEntry, TaskClass};
 use crate::graph::train::{train, train_warm};
 use crate::graph::{DecisionConfig, GraphModel, Library, Query, TrainConfig};
@@ -177,45 +177,13 @@ fn latency(model: &GraphModel, queries: &[Query], n: usize) -> (f64, f64) {
 
 /// The paper's worked queries and whether a model answers each as expected.
 fn paper_cases(model: &GraphModel, paths: &Paths) -> anyhow::Result<(Vec<Query>, usize)> {
-    let text = std::fs::read_to_string(paper_queries_path(paths))?;
-    let cases: serde_json::Value = serde_json::from_str(&text)?;
-    let mut queries = Vec::new();
+    let cases = crate::graph::paper::load(Path::new(&paths.library))?;
     let mut passed = 0;
-    for case in cases["cases"].as_array().into_iter().flatten() {
-        let nums = |k: &str| -> Vec<f64> {
-            case[k]
-                .as_array()
-                .into_iter()
-                .flatten()
-                .filter_map(|v| v.as_f64())
-                .collect()
-        };
-        let q = Query::vectors(
-            &nums("environment"),
-            case["family"].as_str().unwrap_or(""),
-            &nums("task"),
-        );
-        let r = model.query(&q, &DecisionConfig::default())?;
-        let e = &case["expect"];
-        let kind = serde_json::to_value(r.decision.kind)?;
-        let mut ok = kind == e["decision"];
-        if let Some(top) = e.get("top").and_then(|v| v.as_str()) {
-            ok &= r.ranking[0].skill == top;
-        }
-        if let Some(base) = e.get("base").and_then(|v| v.as_str()) {
-            ok &= r.decision.base == base;
-        }
-        if let Some(members) = e.get("members_exactly").and_then(|v| v.as_array()) {
-            let mut want: Vec<&str> = members.iter().filter_map(|v| v.as_str()).collect();
-            let mut got: Vec<&str> = r.decision.skills.iter().map(|m| m.skill.as_str()).collect();
-            want.sort();
-            got.sort();
-            ok &= r.decision.kind == DecisionKind::Blend && want == got;
-        }
-        passed += usize::from(ok);
-        queries.push(q);
+    for case in &cases {
+        let r = model.query(&case.query(), &DecisionConfig::default())?;
+        passed += usize::from(case.check(&r).is_ok());
     }
-    Ok((queries, passed))
+    Ok((cases.iter().map(|c| c.query()).collect(), passed))
 }
 
 pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {

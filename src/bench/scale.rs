@@ -193,7 +193,11 @@ async fn activation_spread(
     });
     let mut seen = Vec::new();
     for p in polls.collect::<Vec<_>>() {
-        seen.push(tokio::time::timeout(Duration::from_secs(120), p).await.context("no new version within 120 s")???);
+        seen.push(
+            tokio::time::timeout(Duration::from_secs(120), p)
+                .await
+                .context("no new version within 120 s")???,
+        );
     }
     let first = seen.iter().map(|s| s.0).min().context("no replica")?;
     let last = seen.iter().map(|s| s.0).max().context("no replica")?;
@@ -358,7 +362,8 @@ async fn measure(args: &ScaleArgs, url: &str) -> anyhow::Result<()> {
     let mut old = version(&client, bases[0]).await?;
     let mut spreads = Vec::new();
     for k in 0..ACTIVATIONS {
-        let (new, took) = activation_spread(&client, &bases, &operator, &old, 1000 + k as u64).await?;
+        let (new, took) =
+            activation_spread(&client, &bases, &operator, &old, 1000 + k as u64).await?;
         spreads.push(took.as_secs_f64() * 1e3);
         old = new;
     }

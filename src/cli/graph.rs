@@ -1,7 +1,7 @@
 //! `skillgraph graph train|plot` and `skillgraph query`: train the skill graph on the library in
 //! `skills/`, keep model versions under `data/models/`, and answer queries from the command line.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -412,9 +412,4 @@ pub fn run_query(cmd: QueryCommand) -> anyhow::Result<()> {
         print_table(&result);
     }
     Ok(())
-}
-
-/// Path of the shipped acceptance queries used by the benchmark.
-pub fn paper_queries_path(paths: &Paths) -> PathBuf {
-    Path::new(&paths.library).join("paper_queries.json")
 }

@@ -124,6 +124,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         extra.push(("log.json".into(), "true".into()));
     }
     let config = args.config.load(extra)?;
+    // Process-wide, so decided once here, before the runtime's threads allocate.
+    if config.tune_allocator {
+        crate::marl::malloc::tune_for_training();
+    }
     init_tracing(&config.log);
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

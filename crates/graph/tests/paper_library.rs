@@ -51,63 +51,24 @@ fn losses_decrease_during_training() {
 
 /// Checks the five worked queries of the paper (skills/paper_queries.json) against `model`.
 fn assert_paper_cases(model: &GraphModel, what: &str) {
-    let text = std::fs::read_to_string(root().join("skills/paper_queries.json")).unwrap();
-    let cases: serde_json::Value = serde_json::from_str(&text).unwrap();
-    for case in cases["cases"].as_array().unwrap() {
-        let vec = |k: &str| {
-            case[k]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|v| v.as_f64().unwrap())
-                .collect::<Vec<_>>()
-        };
-        let q = Query::vectors(
-            &vec("environment"),
-            case["family"].as_str().unwrap(),
-            &vec("task"),
-        );
-        let r = model.query(&q, &DecisionConfig::default()).unwrap();
-        let expect = &case["expect"];
-        let kind = serde_json::to_value(r.decision.kind).unwrap();
+    let cases = skillgraph_graph::paper::load(&root().join("skills")).unwrap();
+    assert_eq!(cases.len(), 5);
+    for case in &cases {
+        let r = model
+            .query(&case.query(), &DecisionConfig::default())
+            .unwrap();
         let top: Vec<String> = r
             .ranking
             .iter()
             .take(5)
             .map(|s| format!("{} {:.3}", s.skill, s.score))
             .collect();
-        let name = format!("{what}: {}", case["name"]);
         eprintln!(
-            "{name}: {:?} {:?} {}",
-            r.decision.kind, top, r.decision.reason
+            "{what}: {}: {:?} {:?} {}",
+            case.name, r.decision.kind, top, r.decision.reason
         );
-        assert_eq!(kind, expect["decision"], "{name}: {:?}", r.decision);
-        if let Some(t) = expect.get("top") {
-            assert_eq!(r.ranking[0].skill, t.as_str().unwrap(), "{name}");
-        }
-        if let Some(b) = expect.get("base") {
-            assert_eq!(r.decision.base, b.as_str().unwrap(), "{name}");
-        }
-        if let Some(m) = expect.get("members_exactly") {
-            let mut got: Vec<&str> = r.decision.skills.iter().map(|m| m.skill.as_str()).collect();
-            let mut want: Vec<&str> = m
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|v| v.as_str().unwrap())
-                .collect();
-            got.sort();
-            want.sort();
-            assert_eq!(got, want, "{name}");
-        }
-        if let Some(f) = expect.get("base_family") {
-            assert!(
-                r.decision.base.starts_with(&f.as_str().unwrap()[..4]),
-                "{name}"
-            );
-        }
-        if let Some(e) = expect.get("base_environment") {
-            assert!(r.decision.base.ends_with(e.as_str().unwrap()), "{name}");
+        if let Err(e) = case.check(&r) {
+            panic!("{what}: {e}");
         }
     }
 }

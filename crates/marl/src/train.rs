@@ -274,7 +274,6 @@ impl Trainer {
         state: LearnerState,
     ) -> Result<Self, MarlError> {
         config.validate()?;
-        crate::malloc::tune_for_training();
         let envs = BatchEnv::new(sim.clone(), config.n_envs)?;
         let block = envs.env(0).n_agents() * envs.env(0).act_dim();
         let buffer = ReplayBuffer::new(

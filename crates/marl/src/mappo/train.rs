@@ -84,7 +84,6 @@ impl MappoTrainer {
             return Err(MarlError::Config("n_envs must be at least 1".into()));
         }
         sim.episode_len = config.episode_len;
-        crate::malloc::tune_for_training();
         let obs_dim = sim.obs_dim();
         let learner = Mappo::new(
             config,
