@@ -12,7 +12,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 examples="${SCHEMATHESIS_EXAMPLES:-50}"
-cargo build --quiet -p skillgraph --bin skillgraph
+# `--workspace`: the features of `cargo test --workspace`, so the binary it built is reused.
+cargo build --quiet --workspace --bin skillgraph
 bin="${CARGO_TARGET_DIR:-$PWD/target}/debug/skillgraph"
 data="$(mktemp -d)"
 stdout="$data/server.stdout"
