@@ -188,12 +188,15 @@ impl TrainConfig {
         cfg
     }
 
-    /// The protocol of a warm start from this one: at most [`WARM_MAX_ITERATIONS`] iterations,
-    /// the warm bar ([`crate::model::Quality::holds_against`] the starting model) checked after
-    /// every iteration.
+    /// The protocol of a warm start from this one: at most [`WARM_MAX_ITERATIONS`] iterations at
+    /// the learning rate the cold schedule ends with (a warm start continues a finished run; the
+    /// full initial rate would shake the trained skills loose), the warm bar
+    /// ([`crate::model::Quality::holds_against`] the starting model) checked after every iteration.
     pub fn warm(&self) -> TrainConfig {
         TrainConfig {
             iterations: self.iterations.min(WARM_MAX_ITERATIONS),
+            learning_rate: self.learning_rate * self.final_lr_fraction,
+            final_lr_fraction: 1.0,
             early_stop: Some(EarlyStop {
                 check_every: 1,
                 min_iterations: 1,
