@@ -3,6 +3,8 @@
 # role and database when they are missing. Idempotent. Prints the URL the PostgreSQL test runs use.
 # Needs root (it runs `su postgres`), as on the build machines.
 set -euo pipefail
+# Only the URL goes to stdout (the caller captures it); everything else the tools print goes to stderr.
+exec 3>&1 1>&2
 
 role="${SKILLGRAPH_PG_ROLE:-skillgraph}"
 password="${SKILLGRAPH_PG_PASSWORD:-skillgraph}"
@@ -14,10 +16,10 @@ if ! command -v pg_ctlcluster >/dev/null 2>&1; then
 fi
 version="$(ls /usr/lib/postgresql | sort -V | tail -1)"
 if ! pg_lsclusters -h | awk -v v="$version" '$1 == v && $2 == "main"' | grep -q .; then
-  pg_createcluster "$version" main >/dev/null
+  pg_createcluster "$version" main 3>&-
 fi
 if ! pg_lsclusters -h | awk -v v="$version" '$1 == v && $2 == "main" && $4 == "online"' | grep -q .; then
-  pg_ctlcluster "$version" main start
+  pg_ctlcluster "$version" main start 3>&-
 fi
 for _ in $(seq 1 30); do
   su postgres -c "pg_isready -q" && break
@@ -35,4 +37,4 @@ fi
 for old in $(psql_admin "SELECT datname FROM pg_database WHERE datname LIKE 'sgtest\_%'"); do
   psql_admin "DROP DATABASE IF EXISTS \\\"$old\\\" WITH (FORCE)" || true
 done
-echo "postgres://$role:$password@127.0.0.1:5432/$db"
+echo "postgres://$role:$password@127.0.0.1:5432/$db" >&3

@@ -30,9 +30,14 @@ use tokio::sync::oneshot;
 
 /// The PostgreSQL server the tests run on instead of SQLite, if any.
 pub fn postgres_base() -> Option<String> {
-    std::env::var("TEST_POSTGRES_URL")
+    let url = std::env::var("TEST_POSTGRES_URL")
         .ok()
-        .filter(|u| !u.is_empty())
+        .filter(|u| !u.is_empty())?;
+    assert!(
+        url.starts_with("postgres://") || url.starts_with("postgresql://"),
+        "TEST_POSTGRES_URL is not a PostgreSQL URL: {url:?}"
+    );
+    Some(url)
 }
 
 /// On PostgreSQL, the URL of the database of `data_dir` (created when missing); `None` on SQLite.
