@@ -33,6 +33,10 @@ pub struct GraphBenchArgs {
     /// Training iterations (of 10 steps) per synthetic library size.
     #[arg(long, default_value_t = 3)]
     pub scale_iterations: usize,
+    /// The loss preset of the cold and warm runs (calibrated, reference or paper; default
+    /// calibrated).
+    #[arg(long, value_parser = crate::cli::graph::parse_loss)]
+    pub loss: Option<crate::graph::train::LossPreset>,
     /// Internal: measure one synthetic library size in this process and exit.
     #[arg(long, hide = true)]
     pub scale_child: Option<usize>,
@@ -191,6 +195,7 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
         return scale_child(&args.paths, n, args.scale_iterations);
     }
     let library = Library::load(&args.paths.library)?;
+    let protocol = args.loss.map(TrainConfig::with_loss).unwrap_or_default();
     let stored = if args.reuse_model {
         crate::cli::graph::find_model(&args.paths, &library)?
     } else {
@@ -200,7 +205,7 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
         Some(model) => model,
         None => {
             let start = Instant::now();
-            let model = train(&library, &TrainConfig::default(), &mut |_| {})?;
+            let model = train(&library, &protocol, &mut |_| {})?;
             let train_s = start.elapsed().as_secs_f64();
             let stats = &model.meta().stats;
             println!("graph_train_seconds {train_s:.2} s");
@@ -236,7 +241,7 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
 
     let upload = with_upload(&library);
     let start = Instant::now();
-    let warm = train_warm(&upload, &TrainConfig::default().warm(), &model, &mut |_| {})?;
+    let warm = train_warm(&upload, &protocol.warm(), &model, &mut |_| {})?;
     println!(
         "graph_warm_retrain_seconds {:.2} s",
         start.elapsed().as_secs_f64()

@@ -65,6 +65,13 @@ pub struct Protocol {
     pub iterations: Option<usize>,
     #[arg(long)]
     pub batch: Option<usize>,
+    /// Initial AdamW learning rate (default 1e-3).
+    #[arg(long)]
+    pub learning_rate: Option<f64>,
+    /// The learning rate at the end of the cosine decay, as a fraction of the initial one (default
+    /// 0.1; 1 keeps it constant).
+    #[arg(long)]
+    pub final_lr_fraction: Option<f64>,
     /// Hidden-layer activation of the encoders: tanh (reference), leaky_relu (paper) or relu.
     #[arg(long, value_parser = parse_activation)]
     pub activation: Option<Activation>,
@@ -76,7 +83,7 @@ pub struct Protocol {
     pub no_early_stop: bool,
 }
 
-fn parse_loss(s: &str) -> Result<LossPreset, String> {
+pub(crate) fn parse_loss(s: &str) -> Result<LossPreset, String> {
     LossPreset::parse(s).ok_or_else(|| format!("`{s}` is not one of calibrated, reference, paper"))
 }
 
@@ -99,6 +106,12 @@ impl Protocol {
         }
         if let Some(b) = self.batch {
             cfg.batch = b;
+        }
+        if let Some(lr) = self.learning_rate {
+            cfg.learning_rate = lr;
+        }
+        if let Some(k) = self.final_lr_fraction {
+            cfg.final_lr_fraction = k;
         }
         if let Some(a) = self.activation {
             cfg.encoder.activation = a;

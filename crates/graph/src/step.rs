@@ -6,6 +6,7 @@
 
 use crate::encoder::{Activation, Dense, LEAKY_SLOPE};
 use crate::samples::StepBatch;
+use crate::train::{Losses, SELECT_TARGET};
 use crate::transh::{Tables, LAMBDA};
 
 /// Keeps square roots differentiable at zero (as in [`crate::transh::score_rows`]).
@@ -174,20 +175,6 @@ fn gemm(
     }
 }
 
-fn act(a: Activation, x: f32) -> f32 {
-    match a {
-        Activation::Tanh => x.tanh(),
-        Activation::LeakyRelu => {
-            if x > 0.0 {
-                x
-            } else {
-                LEAKY_SLOPE * x
-            }
-        }
-        Activation::Relu => x.max(0.0),
-    }
-}
-
 /// The derivative of the activation from its output `y` (tanh: 1 − y²; the ReLUs: by sign).
 fn act_grad(a: Activation, y: f32) -> f32 {
     match a {
@@ -254,7 +241,7 @@ fn forward(
             y,
         );
         let a = if li == last { Activation::Tanh } else { hidden };
-        y.iter_mut().for_each(|v| *v = act(a, *v));
+        a.apply_slice(y);
     }
 }
 
@@ -326,18 +313,9 @@ pub struct LossSpec {
     pub ranking: f32,
     pub score: f32,
     pub regular: f32,
+    /// Weight of the select hinge on in-class rows (0: off).
+    pub select: f32,
     pub orth_epsilon: f32,
-}
-
-/// The loss terms of one step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct StepLosses {
-    pub total: f64,
-    pub ranking: f64,
-    pub score: f64,
-    pub calibration: f64,
-    pub entity: f64,
-    pub orth: f64,
 }
 
 /// AdamW (decoupled weight decay), as `candle_nn::AdamW` and PyTorch compute it.
@@ -418,7 +396,7 @@ pub fn loss_and_grad(
     task_dim: usize,
     spec: &LossSpec,
     ws: &mut Workspace,
-) -> StepLosses {
+) -> Losses {
     let dim = p.dim;
     let n = p.n;
     let e_rows = b.env_inputs.len() / env_dim;
@@ -515,6 +493,24 @@ pub fn loss_and_grad(
     }
     let ranking = ranking / n_real as f64;
     let calibration = calibration / n_virt.max(1.0) as f64;
+    // The select hinge: ReLU(SELECT_TARGET − S)² over the in-class rows (the positives and the
+    // virtual points inside their skill's class, δ = 0).
+    let mut select = 0.0f64;
+    if spec.select > 0.0 {
+        let in_class = |k: usize| b.soft_virtual[k] != 0.0 && b.soft_margin[k] == 0.0;
+        let rows_in = (0..2 * nb)
+            .chain((0..2 * nb).filter(|&k| in_class(k)).map(|k| 2 * nb + k))
+            .collect::<Vec<usize>>();
+        let count = rows_in.len() as f32;
+        for r in rows_in {
+            let short = SELECT_TARGET as f32 - s[r];
+            if short > 0.0 {
+                select += (short * short) as f64;
+                g_s[r] -= spec.select * 2.0 * short / count;
+            }
+        }
+        select /= count as f64;
+    }
 
     // Backward through the scores into entities and relations.
     let n_ent = e_rows + t_rows + n;
@@ -630,12 +626,14 @@ pub fn loss_and_grad(
     }
     let total = spec.ranking as f64 * ranking
         + spec.score as f64 * (score + calibration)
+        + spec.select as f64 * select
         + spec.regular as f64 * (entity + orth);
-    StepLosses {
+    Losses {
         total,
         ranking,
         score,
         calibration,
+        select,
         entity,
         orth,
     }

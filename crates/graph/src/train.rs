@@ -17,12 +17,16 @@ use crate::step::{loss_and_grad, AdamW, LossSpec, Params, Workspace};
 use crate::transh::Tables;
 use crate::GraphError;
 
-/// Loss weights of the reference: 1.5·ranking + 1.5·score + 0.5·(entity terms + orth) (SPEC §3.4).
+/// Loss weights. The default is the reference's 1.5·ranking + 1.5·score + 0.5·(entity terms +
+/// orth) (SPEC §3.4) with the select hinge off; the `calibrated` preset adds the hinge.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LossWeights {
     pub ranking: f64,
     pub score: f64,
     pub regular: f64,
+    /// Weight of the select hinge (0 in models stored before it existed).
+    #[serde(default)]
+    pub select: f64,
 }
 
 impl Default for LossWeights {
@@ -31,9 +35,28 @@ impl Default for LossWeights {
             ranking: 1.5,
             score: 1.5,
             regular: 0.5,
+            select: 0.0,
         }
     }
 }
+
+/// Iterations of a cold run (× 10 steps of batch 256). The reference runs 500 at 3e-4; at
+/// [`DEFAULT_LEARNING_RATE`] with the cosine decay 200 reach the same quality (docs/decisions.md).
+pub const DEFAULT_ITERATIONS: usize = 200;
+/// Initial AdamW learning rate (the reference: 3e-4, constant).
+pub const DEFAULT_LEARNING_RATE: f64 = 1e-3;
+
+/// The select hinge pushes the score of every in-class row (positives, virtual points inside
+/// their skill's class) to at least this: a query is selected at S_e·S_t > α_high = 0.95, and
+/// with each factor at 0.995 the product keeps a margin of 0.04 for what the fit misses between
+/// the samples.
+pub const SELECT_TARGET: f64 = 0.995;
+/// Weight of the select hinge in the `calibrated` preset, measured on the paper library (200
+/// iterations, 64 in-class points per skill): 0 → 72.8 % of in-class points selected, 20 → 95.6 %,
+/// 60 → 98.5 %; from 40 on the blend at d_ref 0.6 turns into a refine after a retrain with an
+/// extreme skill (tests/paper_library.rs), the calibration between classes giving way
+/// (docs/decisions.md, "The select hinge").
+pub const CALIBRATED_SELECT_WEIGHT: f64 = 20.0;
 
 /// The stop rule: every `check_every` iterations from `min_iterations` on, the model is measured
 /// on its in-class points ([`crate::quality`]) and training stops once every one is answered
@@ -99,7 +122,10 @@ impl LossPreset {
     pub fn apply(self, cfg: &mut TrainConfig) {
         let (weights, virtual_fraction, margin) = match self {
             LossPreset::Calibrated => (
-                LossWeights::default(),
+                LossWeights {
+                    select: CALIBRATED_SELECT_WEIGHT,
+                    ..LossWeights::default()
+                },
                 DEFAULT_VIRTUAL_SOFT_FRACTION,
                 SoftMargin::Class,
             ),
@@ -109,6 +135,7 @@ impl LossPreset {
                     ranking: 1.0,
                     score: 1.0,
                     regular: 0.0,
+                    select: 0.0,
                 },
                 0.0,
                 SoftMargin::Sample,
@@ -138,7 +165,7 @@ pub struct TrainConfig {
     pub steps_per_iteration: usize,
     /// Rows per sample kind and step (paper: 256; ref: 1028).
     pub batch: usize,
-    /// AdamW learning rate and weight decay (ref: 3e-4, PyTorch default 0.01).
+    /// AdamW learning rate and weight decay (default 1e-3 and 0.01; ref: 3e-4, PyTorch default 0.01).
     pub learning_rate: f64,
     /// The learning rate decays along a half cosine to this fraction of `learning_rate` over
     /// `iterations × steps_per_iteration` steps (1 = constant, the reference).
@@ -164,13 +191,16 @@ impl Default for TrainConfig {
             seed: 226,
             sample_count: DEFAULT_SAMPLE_COUNT,
             encoder: EncoderConfig::default(),
-            iterations: 500,
+            iterations: DEFAULT_ITERATIONS,
             steps_per_iteration: 10,
             batch: 256,
-            learning_rate: 3e-4,
+            learning_rate: DEFAULT_LEARNING_RATE,
             final_lr_fraction: 0.1,
             weight_decay: 0.01,
-            loss_weights: LossWeights::default(),
+            loss_weights: LossWeights {
+                select: CALIBRATED_SELECT_WEIGHT,
+                ..LossWeights::default()
+            },
             orth_epsilon: 1e-4,
             virtual_soft_fraction: DEFAULT_VIRTUAL_SOFT_FRACTION,
             soft_margin: SoftMargin::Class,
@@ -280,6 +310,9 @@ pub struct Losses {
     pub score: f64,
     /// Fit of virtual soft samples to S = 1 − δ (0 without virtual samples).
     pub calibration: f64,
+    /// The select hinge ReLU(SELECT_TARGET − S)² on in-class rows (0 when its weight is 0).
+    #[serde(default)]
+    pub select: f64,
     pub entity: f64,
     pub orth: f64,
 }
@@ -290,6 +323,7 @@ impl Losses {
         self.ranking += k * o.ranking;
         self.score += k * o.score;
         self.calibration += k * o.calibration;
+        self.select += k * o.select;
         self.entity += k * o.entity;
         self.orth += k * o.orth;
     }
@@ -434,6 +468,7 @@ fn run(
         ranking: k.ranking as f32,
         score: k.score as f32,
         regular: k.regular as f32,
+        select: k.select as f32,
         orth_epsilon: cfg.orth_epsilon as f32,
     };
     let env_bounds = Bounds::of(&library.schema.environment);
@@ -492,15 +527,7 @@ fn run(
                 )));
             }
             opt.step(&mut params.data, &ws.grads);
-            let terms = Losses {
-                total: l.total,
-                ranking: l.ranking,
-                score: l.score,
-                calibration: l.calibration,
-                entity: l.entity,
-                orth: l.orth,
-            };
-            mean.add(&terms, 1.0 / cfg.steps_per_iteration as f64);
+            mean.add(&l, 1.0 / cfg.steps_per_iteration as f64);
             steps += 1;
             step_seconds += t.elapsed().as_secs_f64();
         }
@@ -554,14 +581,14 @@ impl RunStats {
     }
 }
 
-/// Writes the loss curve as CSV (`iteration,total,ranking,score,calibration,entity,orth`).
+/// Writes the loss curve as CSV (`iteration,total,ranking,score,calibration,select,entity,orth`).
 pub fn curve_csv(curve: &[CurvePoint]) -> String {
-    let mut s = String::from("iteration,total,ranking,score,calibration,entity,orth\n");
+    let mut s = String::from("iteration,total,ranking,score,calibration,select,entity,orth\n");
     for c in curve {
         let l = &c.losses;
         s.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
-            c.iteration, l.total, l.ranking, l.score, l.calibration, l.entity, l.orth
+            "{},{},{},{},{},{},{},{}\n",
+            c.iteration, l.total, l.ranking, l.score, l.calibration, l.select, l.entity, l.orth
         ));
     }
     s
@@ -578,11 +605,13 @@ pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), Gr
     };
     let (total, ranking, score) = (pick(|l| l.total), pick(|l| l.ranking), pick(|l| l.score));
     let (calibration, entity) = (pick(|l| l.calibration), pick(|l| l.entity));
+    let select = pick(|l| l.select);
     let named = [
         ("total", &total),
         ("ranking", &ranking),
         ("score", &score),
         ("calibration", &calibration),
+        ("select", &select),
         ("entity", &entity),
     ];
     let series: Vec<Series> = named
@@ -653,15 +682,26 @@ pub(crate) mod oracle {
         let pos = s.narrow(0, 0, 2 * n)?;
         let soft = s.narrow(0, 2 * n, 2 * n)?;
         let neg = s.narrow(0, 4 * n, 4 * n)?;
-        let score = ((pos - 1.0)?.sqr()?.mean_all()? + neg.sqr()?.mean_all()?)?;
+        let score = ((&pos - 1.0)?.sqr()?.mean_all()? + neg.sqr()?.mean_all()?)?;
         let delta = Tensor::from_slice(&b.soft_margin, 2 * n, dev)?;
         let virt = Tensor::from_slice(&b.soft_virtual, 2 * n, dev)?;
         let n_virt: f32 = b.soft_virtual.iter().sum();
-        let gap = (soft - (1.0 - delta)?)?;
+        let gap = (&soft - (1.0 - delta)?)?;
         // The hinge of the reference on real soft samples; virtual ones are fitted to 1 − δ instead.
         let n_real = (2.0 * n as f64 - n_virt as f64).max(1.0);
         let ranking = ((gap.relu()? * (1.0 - &virt)?)?.sum_all()? / n_real)?;
         let calibration = ((gap.sqr()? * &virt)?.sum_all()? / (n_virt as f64).max(1.0))?;
+        // The select hinge over the positives and the virtual points inside their class.
+        let in_class: Vec<f32> = b
+            .soft_virtual
+            .iter()
+            .zip(&b.soft_margin)
+            .map(|(&v, &m)| if v != 0.0 && m == 0.0 { 1.0 } else { 0.0 })
+            .collect();
+        let n_in = 2.0 * n as f64 + in_class.iter().sum::<f32>() as f64;
+        let in_class = Tensor::from_slice(&in_class, 2 * n, dev)?;
+        let short = |x: &Tensor| (super::SELECT_TARGET - x)?.relu()?.sqr();
+        let select = ((short(&pos)?.sum_all()? + (short(&soft)? * &in_class)?.sum_all()?)? / n_in)?;
         let ent = |x: &Tensor| (row_norms(x)? - 1.0)?.relu()?.mean_all();
         let entity = ((ent(&env_enc)? + ent(&task_enc)?)? + ent(p.skills.as_tensor())?)?;
         let w_hat = w_all.broadcast_div(&row_norms(&w_all)?.unsqueeze(1)?)?;
@@ -671,7 +711,8 @@ pub(crate) mod oracle {
             .relu()?
             .mean_all()?;
         let k = &cfg.loss_weights;
-        let total = (((&ranking * k.ranking)? + ((&score + &calibration)? * k.score)?)?
+        let total = ((((&ranking * k.ranking)? + ((&score + &calibration)? * k.score)?)?
+            + (&select * k.select)?)?
             + ((&entity + &orth)? * k.regular)?)?;
         let scalar = |t: &Tensor| t.to_scalar::<f32>().map(f64::from);
         let losses = Losses {
@@ -679,6 +720,7 @@ pub(crate) mod oracle {
             ranking: scalar(&ranking)?,
             score: scalar(&score)?,
             calibration: scalar(&calibration)?,
+            select: scalar(&select)?,
             entity: scalar(&entity)?,
             orth: scalar(&orth)?,
         };
@@ -724,6 +766,7 @@ pub(crate) mod oracle {
                 ranking: k.ranking as f32,
                 score: k.score as f32,
                 regular: k.regular as f32,
+                select: k.select as f32,
                 orth_epsilon: cfg.orth_epsilon as f32,
             };
             let got = loss_and_grad(
@@ -755,6 +798,7 @@ pub(crate) mod oracle {
                 ("ranking", got.ranking, want.ranking),
                 ("score", got.score, want.score),
                 ("calibration", got.calibration, want.calibration),
+                ("select", got.select, want.select),
                 ("entity", got.entity, want.entity),
                 ("orth", got.orth, want.orth),
             ] {
@@ -764,7 +808,7 @@ pub(crate) mod oracle {
                 );
             }
             assert!(
-                want.entity > 0.0 && want.orth > 0.0,
+                want.entity > 0.0 && want.orth > 0.0 && want.select > 0.0,
                 "every term is active: {want:?}"
             );
             let grads = total.backward().unwrap();

@@ -2,7 +2,7 @@
 
 use skillgraph_graph::encoder::{Activation, EncoderConfig};
 use skillgraph_graph::samples::SoftMargin;
-use skillgraph_graph::train::{train, LossPreset, LossWeights};
+use skillgraph_graph::train::{train, LossPreset, LossWeights, CALIBRATED_SELECT_WEIGHT};
 use skillgraph_graph::{Library, TrainConfig};
 
 fn library() -> Library {
@@ -26,7 +26,8 @@ fn presets_set_their_loss_and_are_recognised() {
         LossWeights {
             ranking: 1.0,
             score: 1.0,
-            regular: 0.0
+            regular: 0.0,
+            select: 0.0
         }
     );
     assert_eq!(
@@ -35,6 +36,14 @@ fn presets_set_their_loss_and_are_recognised() {
     );
     let reference = TrainConfig::with_loss(LossPreset::Reference);
     assert_eq!(reference.loss_weights, LossWeights::default());
+    let calibrated = TrainConfig::default();
+    assert_eq!(
+        calibrated.loss_weights,
+        LossWeights {
+            select: CALIBRATED_SELECT_WEIGHT,
+            ..LossWeights::default()
+        }
+    );
     assert_eq!(reference.virtual_soft_fraction, 0.0);
     let mut custom = TrainConfig::default();
     custom.virtual_soft_fraction = 0.3;
@@ -62,12 +71,16 @@ fn the_hinge_acts_under_the_reference_and_paper_presets_and_calibration_under_th
         let ranking: f64 = curve.iter().map(|c| c.losses.ranking).sum();
         let calibration: f64 = curve.iter().map(|c| c.losses.calibration).sum();
         let regular: f64 = curve.iter().map(|c| c.losses.entity + c.losses.orth).sum();
+        let select: f64 = curve.iter().map(|c| c.losses.select).sum();
         match p {
             LossPreset::Calibrated => {
-                assert!(calibration > 0.0, "{p:?}: {curve:?}");
+                assert!(calibration > 0.0 && select > 0.0, "{p:?}: {curve:?}");
             }
             LossPreset::Reference | LossPreset::Paper => {
-                assert!(ranking > 0.0 && calibration == 0.0, "{p:?}: {curve:?}");
+                assert!(
+                    ranking > 0.0 && calibration == 0.0 && select == 0.0,
+                    "{p:?}: {curve:?}"
+                );
             }
         }
         if p == LossPreset::Paper {
