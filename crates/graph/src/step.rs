@@ -4,6 +4,8 @@
 //! large. The env and task encoders run on two threads. `train.rs`'s tests check every gradient
 //! against candle's autograd on the same loss.
 
+use std::ops::Range;
+
 use crate::encoder::{Activation, Dense, LEAKY_SLOPE};
 use crate::samples::StepBatch;
 use crate::train::{Losses, SELECT_TARGET};
@@ -37,6 +39,22 @@ pub struct Params {
     /// Where the task encoder's parameters begin (env ones are before it).
     task_start: usize,
     tables_start: usize,
+}
+
+impl Params {
+    /// Where skill `i`'s own parameters lie in [`Params::data`]: its embedding and its env and task
+    /// relation vectors `w` and `d`.
+    pub fn skill_ranges(&self, i: usize) -> [Range<usize>; 5] {
+        let (n, dim) = (self.n, self.dim);
+        let row = |start: usize, r: usize| start + r * dim..start + (r + 1) * dim;
+        [
+            row(self.skills, i),
+            row(self.w, i),
+            row(self.w, n + i),
+            row(self.d, i),
+            row(self.d, n + i),
+        ]
+    }
 }
 
 fn place(layers: &[Dense], data: &mut Vec<f32>) -> Vec<LayerAt> {
@@ -347,6 +365,13 @@ impl AdamW {
 
     /// One update of `params` by `grads`; only `range` is touched (the rest keeps its moments).
     pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
+        let all = 0..params.len();
+        self.step_ranges(params, grads, std::slice::from_ref(&all));
+    }
+
+    /// One step that updates (and decays) only the parameters in `ranges`; the others, and their
+    /// moments, stay as they are.
+    pub fn step_ranges(&mut self, params: &mut [f32], grads: &[f32], ranges: &[Range<usize>]) {
         assert!(params.len() == self.m.len() && grads.len() == self.m.len());
         self.t += 1;
         let (b1, b2) = (self.beta1, self.beta2);
@@ -354,16 +379,18 @@ impl AdamW {
         let c2 = 1.0 - b2.powi(self.t);
         let decay = 1.0 - self.lr * self.weight_decay;
         let (lr, eps) = (self.lr, self.eps);
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grads)
-            .zip(self.m.iter_mut())
-            .zip(self.v.iter_mut())
-        {
-            *m = b1 * *m + (1.0 - b1) * g;
-            *v = b2 * *v + (1.0 - b2) * g * g;
-            let (mh, vh) = (*m / c1, *v / c2);
-            *p = *p * decay - lr * mh / (vh.sqrt() + eps);
+        for r in ranges {
+            for (((p, &g), m), v) in params[r.clone()]
+                .iter_mut()
+                .zip(&grads[r.clone()])
+                .zip(self.m[r.clone()].iter_mut())
+                .zip(self.v[r.clone()].iter_mut())
+            {
+                *m = b1 * *m + (1.0 - b1) * g;
+                *v = b2 * *v + (1.0 - b2) * g * g;
+                let (mh, vh) = (*m / c1, *v / c2);
+                *p = *p * decay - lr * mh / (vh.sqrt() + eps);
+            }
         }
     }
 }

@@ -80,6 +80,18 @@ impl Default for EarlyStop {
 /// Most iterations of a warm start ([`TrainConfig::warm`]); one that has not met its bar
 /// ([`crate::model::Quality::holds_against`]) by then is given up for a cold run.
 pub const WARM_MAX_ITERATIONS: usize = 60;
+/// Iterations at the start of a warm run that fit only the new skills (the encoders and the
+/// other skills frozen, at the cold run's initial learning rate): a new skill starts from the
+/// reference initialisation far from its class, and while it does its loss would pull the shared
+/// encoders away from every other skill.
+pub const WARM_NEW_SKILL_ITERATIONS: usize = 20;
+/// The joint part of a warm run trains everything at this fraction of the cold run's initial
+/// learning rate (1e-5 by default). A warm run's optimiser starts with empty moments, so its first
+/// joint steps move every encoder weight by about the learning rate in one direction: measured
+/// after an upload to the paper library, at 1e-4 the in-class points selected fell from 710 to 0
+/// of 759 in the first joint iteration (recovering to 584 by the 60th), at 1e-5 to 648, back
+/// above the starting model's fraction within 9 iterations.
+pub const WARM_LEARNING_RATE_FRACTION: f64 = 0.01;
 
 /// Score margin above α_high that every in-class point needs before training may stop early.
 pub const EARLY_STOP_MARGIN: f64 = 0.005;
@@ -183,6 +195,11 @@ pub struct TrainConfig {
     /// the reference draws `sample_count` per class once).
     pub resample_every_iteration: bool,
     pub early_stop: Option<EarlyStop>,
+    /// Warm runs: the first this many iterations train only the new skills' embedding and
+    /// relation vectors (encoders and the other skills frozen), at `new_skill_learning_rate`
+    /// (0 in cold runs).
+    pub new_skill_iterations: usize,
+    pub new_skill_learning_rate: f64,
 }
 
 impl Default for TrainConfig {
@@ -206,6 +223,8 @@ impl Default for TrainConfig {
             soft_margin: SoftMargin::Class,
             resample_every_iteration: false,
             early_stop: Some(EarlyStop::default()),
+            new_skill_iterations: 0,
+            new_skill_learning_rate: DEFAULT_LEARNING_RATE,
         }
     }
 }
@@ -218,14 +237,18 @@ impl TrainConfig {
         cfg
     }
 
-    /// The protocol of a warm start from this one: at most [`WARM_MAX_ITERATIONS`] iterations at
-    /// the learning rate the cold schedule ends with (a warm start continues a finished run; the
-    /// full initial rate would shake the trained skills loose), the warm bar
-    /// ([`crate::model::Quality::holds_against`] the starting model) checked after every iteration.
+    /// The protocol of a warm start from this one: at most [`WARM_MAX_ITERATIONS`] iterations,
+    /// the first [`WARM_NEW_SKILL_ITERATIONS`] fitting only the new skills at this protocol's
+    /// initial learning rate, the rest everything at [`WARM_LEARNING_RATE_FRACTION`] of it (a
+    /// warm start continues a finished run; a larger rate shakes the trained skills loose), the
+    /// warm bar ([`crate::model::Quality::holds_against`] the starting model) checked after every
+    /// iteration.
     pub fn warm(&self) -> TrainConfig {
         TrainConfig {
             iterations: self.iterations.min(WARM_MAX_ITERATIONS),
-            learning_rate: self.learning_rate * self.final_lr_fraction,
+            new_skill_iterations: WARM_NEW_SKILL_ITERATIONS,
+            new_skill_learning_rate: self.learning_rate,
+            learning_rate: self.learning_rate * WARM_LEARNING_RATE_FRACTION,
             final_lr_fraction: 1.0,
             early_stop: Some(EarlyStop {
                 check_every: 1,
@@ -292,6 +315,7 @@ impl TrainConfig {
         }
         for (field, v) in [
             ("learning_rate", self.learning_rate),
+            ("new_skill_learning_rate", self.new_skill_learning_rate),
             ("weight_decay", self.weight_decay),
         ] {
             if !(v.is_finite() && v >= 0.0) {
@@ -435,13 +459,18 @@ fn run(
     let mut task_layers = init_layers(samples.task_dim, &cfg.encoder, &mut rng);
     let mut tables = Tables::init(n, dim, &mut rng);
     let mut warm_start = None;
+    let mut new_skills = Vec::new();
     if let Some(from) = warm {
         env_layers = from.env_encoder.layers().to_vec();
         task_layers = from.task_encoder.layers().to_vec();
         let old = from.tables();
         let mut reused = 0;
         for (i, s) in resolved.skills.iter().enumerate() {
-            if let Some(j) = from.skills().iter().position(|o| o == s) {
+            let Some(j) = from.skills().iter().position(|o| o == s) else {
+                new_skills.push(i);
+                continue;
+            };
+            {
                 copy_row(&mut tables.skills, i, &old.skills, j, dim);
                 copy_row(&mut tables.w_env, i, &old.w_env, j, dim);
                 copy_row(&mut tables.d_env, i, &old.d_env, j, dim);
@@ -457,6 +486,15 @@ fn run(
         });
     }
     let mut params = Params::new(&env_layers, &task_layers, &tables, cfg.encoder.activation);
+    let new_skill_params: Vec<std::ops::Range<usize>> = new_skills
+        .iter()
+        .flat_map(|&i| params.skill_ranges(i))
+        .collect();
+    let fit_new_only = if new_skills.is_empty() {
+        0
+    } else {
+        cfg.new_skill_iterations
+    };
     let mut opt = AdamW::new(
         params.len(),
         cfg.learning_rate as f32,
@@ -508,7 +546,12 @@ fn run(
         let mut distinct = 0;
         for _ in 0..cfg.steps_per_iteration {
             let t = Instant::now();
-            opt.lr = cfg.lr_at(steps, total_steps) as f32;
+            let new_only = iteration <= fit_new_only;
+            opt.lr = if new_only {
+                cfg.new_skill_learning_rate
+            } else {
+                cfg.lr_at(steps, total_steps)
+            } as f32;
             let batch = samples.step_batch(cfg.batch, soft, &mut rng);
             distinct = batch.distinct_entities();
             distinct_total += distinct;
@@ -526,7 +569,11 @@ fn run(
                     l.total
                 )));
             }
-            opt.step(&mut params.data, &ws.grads);
+            if new_only {
+                opt.step_ranges(&mut params.data, &ws.grads, &new_skill_params);
+            } else {
+                opt.step(&mut params.data, &ws.grads);
+            }
             mean.add(&l, 1.0 / cfg.steps_per_iteration as f64);
             steps += 1;
             step_seconds += t.elapsed().as_secs_f64();
@@ -856,5 +903,57 @@ pub(crate) mod oracle {
             check(Activation::LeakyRelu, reference);
             check(Activation::Relu, calibrated);
         }
+    }
+}
+
+#[cfg(test)]
+mod warm_tests {
+    use super::*;
+    use crate::encoder::{Activation, EncoderConfig};
+    use crate::library::tests::shipped;
+
+    fn tiny(iterations: usize) -> TrainConfig {
+        TrainConfig {
+            iterations,
+            batch: 32,
+            encoder: EncoderConfig {
+                hidden: vec![24],
+                dim: 16,
+                activation: Activation::Tanh,
+            },
+            early_stop: None,
+            ..TrainConfig::default()
+        }
+    }
+
+    #[test]
+    fn the_new_skill_phase_of_a_warm_run_changes_only_the_new_skills() {
+        let full = shipped();
+        let mut smaller = full.clone();
+        let new = smaller.skills.pop().unwrap().name;
+        let from = train(&smaller, &tiny(3), &mut |_| {}).unwrap();
+        let dim = 16;
+        let rows = |t: &Tables, i: usize| {
+            [&t.skills, &t.w_env, &t.d_env, &t.w_task, &t.d_task]
+                .map(|v| v[i * dim..(i + 1) * dim].to_vec())
+        };
+
+        let mut cfg = tiny(3).warm();
+        cfg.new_skill_iterations = 2;
+        cfg.iterations = 2;
+        let warm = train_warm(&full, &cfg, &from, &mut |_| {}).unwrap();
+        assert!(warm.env_encoder.layers() == from.env_encoder.layers());
+        assert!(warm.task_encoder.layers() == from.task_encoder.layers());
+        for (i, s) in warm.skills().iter().enumerate() {
+            match from.skills().iter().position(|o| o == s) {
+                Some(j) => assert_eq!(rows(warm.tables(), i), rows(from.tables(), j), "{}", s.name),
+                None => assert_eq!(s.name, new),
+            }
+        }
+
+        // One joint iteration after the new-skill phase moves the encoders too.
+        cfg.iterations += 1;
+        let joint = train_warm(&full, &cfg, &from, &mut |_| {}).unwrap();
+        assert!(joint.env_encoder.layers() != from.env_encoder.layers());
     }
 }
