@@ -49,6 +49,50 @@ fn losses_decrease_during_training() {
     assert!(last < 0.2 * first, "loss {first} -> {last}");
 }
 
+/// Random points inside every skill's classes (64 per skill: the centre, two points 2 % inside
+/// each class edge per varying feature, the rest uniform; a seed other than the model's own
+/// quality points) must be answered `select` with that skill. Measured: 1 941 of 2 048 (94.8 %);
+/// every miss scores its own skill at ≥ 0.935 (just under α_high) and within 0.014 of the best,
+/// and lies within 0.2 of an r_perc edge of its class, where the neighbouring class begins
+/// (docs/decisions.md, "The select hinge"). The bars pin that level.
+#[test]
+fn random_in_class_points_select_their_skill_except_next_to_an_r_perc_edge() {
+    use skillgraph_graph::quality::in_class_points;
+    let model = trained();
+    let points = in_class_points(model.skills(), 64, 7);
+    let mut selected = 0;
+    for p in &points {
+        let r = model.score_raw(&p.env, p.family, &p.task);
+        let best = (0..r.total.len())
+            .max_by(|&a, &b| r.total[a].total_cmp(&r.total[b]).then(b.cmp(&a)))
+            .unwrap();
+        if p.accept.contains(&best) && r.total[best] as f64 > 0.95 {
+            selected += 1;
+            continue;
+        }
+        let s = &model.skills()[p.skill];
+        // r_perc is task feature 3 of both families
+        let (lo, hi) = s.task_ranges[3];
+        let edge = (p.task[3] - lo).min(hi - p.task[3]);
+        let own = r.total[p.skill];
+        assert!(
+            own >= 0.93 && r.total[best] - own < 0.02 && edge < 0.2,
+            "{} at env {:?} task {:?}: own {own:.4}, best {} {:.4}",
+            s.name,
+            p.env,
+            p.task,
+            model.skills()[best].name,
+            r.total[best]
+        );
+    }
+    eprintln!("in-class points selected: {selected} of {}", points.len());
+    assert!(
+        selected as f64 >= 0.93 * points.len() as f64,
+        "{selected} of {} selected",
+        points.len()
+    );
+}
+
 /// Checks the five worked queries of the paper (skills/paper_queries.json) against `model`.
 fn assert_paper_cases(model: &GraphModel, what: &str) {
     let cases = skillgraph_graph::paper::load(&root().join("skills")).unwrap();
