@@ -81,7 +81,14 @@ pub enum SoftMargin {
 pub struct SoftSampling {
     pub virtual_fraction: f64,
     pub margin: SoftMargin,
+    /// Share of the virtual task rows whose point is drawn next to the positive's own sample
+    /// ([`LOCAL_SPAN`]) instead of from the step's pool.
+    pub local_fraction: f64,
 }
+
+/// A local virtual task point moves every numeric feature of a sample by up to this much
+/// (normalised units): within and just across its class edges, where one class meets the next.
+pub const LOCAL_SPAN: f64 = 0.15;
 
 /// How far beyond the library's normalised bounds virtual soft samples are drawn.
 pub const VIRTUAL_SPAN: f64 = 0.25;
@@ -467,6 +474,19 @@ impl SampleLibrary {
         p
     }
 
+    /// A virtual task point next to task sample `t`: each numeric feature moved uniformly by up
+    /// to [`LOCAL_SPAN`].
+    fn local_task(&self, t: usize, rng: &mut ChaCha8Rng) -> VirtualTask {
+        let fam = self.task_family[t];
+        let mut p = self.task_norm[t].clone();
+        for (j, &slot) in self.family_slots[fam].iter().enumerate() {
+            if !self.family_categorical[fam][j] {
+                p[slot] += rng.random_range(-LOCAL_SPAN..LOCAL_SPAN);
+            }
+        }
+        (p, fam)
+    }
+
     /// A virtual task point of a random family (see [`Self::virtual_env`]).
     fn virtual_task(&self, rng: &mut ChaCha8Rng) -> VirtualTask {
         let src = rng.random_range(0..self.n_task());
@@ -536,7 +556,7 @@ impl SampleLibrary {
         let mut soft_margin = Vec::with_capacity(2 * batch);
         let mut soft_virtual = Vec::with_capacity(2 * batch);
         let pool = (batch / VIRTUAL_POOL_DIVISOR).max(1);
-        let (venv, vtask): (Vec<Vec<f64>>, Vec<VirtualTask>) = if virtual_fraction > 0.0 {
+        let (venv, mut vtask): (Vec<Vec<f64>>, Vec<VirtualTask>) = if virtual_fraction > 0.0 {
             (
                 (0..pool).map(|_| self.virtual_env(rng)).collect(),
                 (0..pool).map(|_| self.virtual_task(rng)).collect(),
@@ -587,7 +607,14 @@ impl SampleLibrary {
             let virt = !vtask.is_empty() && rng.random_bool(virtual_fraction);
             soft_virtual.push(if virt { 1.0 } else { 0.0 });
             if virt {
-                let k = rng.random_range(0..vtask.len());
+                // (no draw at all when the fraction is 0, so such runs repeat earlier ones exactly)
+                let local = soft.local_fraction > 0.0 && rng.random_bool(soft.local_fraction);
+                let k = if local {
+                    vtask.push(self.local_task(t as usize, rng));
+                    vtask.len() - 1
+                } else {
+                    rng.random_range(0..vtask.len())
+                };
                 let (p, fam) = &vtask[k];
                 soft_margin.push(self.task_class_margin(p, *fam, class) as f32);
                 push(Ent::VirtualTask(k as u32), n + s, n + s, Ent::Skill(s));
@@ -741,6 +768,7 @@ mod tests {
             SoftSampling {
                 virtual_fraction: 0.5,
                 margin: SoftMargin::Class,
+                local_fraction: 0.5,
             },
             &mut ChaCha8Rng::seed_from_u64(1),
         );
@@ -803,6 +831,7 @@ mod tests {
             SoftSampling {
                 virtual_fraction: 0.0,
                 margin: SoftMargin::Sample,
+                local_fraction: 0.0,
             },
             &mut ChaCha8Rng::seed_from_u64(3),
         );
@@ -843,6 +872,7 @@ mod tests {
             SoftSampling {
                 virtual_fraction: 0.5,
                 margin: SoftMargin::Class,
+                local_fraction: 0.5,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
@@ -851,10 +881,42 @@ mod tests {
             SoftSampling {
                 virtual_fraction: 0.5,
                 margin: SoftMargin::Class,
+                local_fraction: 0.5,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
         assert_eq!(a.head, b.head);
         assert_eq!(a.soft_margin, b.soft_margin);
+    }
+
+    #[test]
+    fn local_virtual_points_stay_next_to_their_sample_in_its_family() {
+        let s = paper_samples(10);
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        for t in (0..s.n_task()).step_by(7) {
+            let (p, fam) = s.local_task(t, &mut rng);
+            assert_eq!(fam, s.task_family[t]);
+            for (slot, (&x, &x0)) in p.iter().zip(&s.task_norm[t]).enumerate() {
+                if s.family_slots[fam].contains(&slot) {
+                    assert!((x - x0).abs() <= LOCAL_SPAN, "slot {slot}: {x0} -> {x}");
+                } else {
+                    assert_eq!(x, x0);
+                }
+            }
+        }
+        // every virtual task row local: the margins are those of points next to the positives,
+        // so most lie inside their own class (δ = 0) and none is a full margin away
+        let b = s.step_batch(
+            64,
+            SoftSampling {
+                virtual_fraction: 1.0,
+                margin: SoftMargin::Class,
+                local_fraction: 1.0,
+            },
+            &mut rng,
+        );
+        let task_soft = &b.soft_margin[64..];
+        assert!(task_soft.iter().all(|&m| m < 0.5), "{task_soft:?}");
+        assert!(task_soft.iter().filter(|&&m| m == 0.0).count() > 10);
     }
 }

@@ -194,6 +194,12 @@ pub struct TrainConfig {
     /// Redraw every entity sample within its class at the start of each iteration (default off:
     /// the reference draws `sample_count` per class once).
     pub resample_every_iteration: bool,
+    /// Share of the virtual task soft samples drawn next to the positive's own sample (within
+    /// `samples::LOCAL_SPAN`, so near its class edges) rather than anywhere. Default 0: over
+    /// three seeds 0.3 and 0.6 raised the in-class points selected from 95.0 % to 96.7 % and
+    /// 97.7 % but lost a paper case in 3 and 2 of 15 case runs against 1 of 15
+    /// (docs/decisions.md, "The select hinge").
+    pub local_virtual_fraction: f64,
     pub early_stop: Option<EarlyStop>,
     /// Warm runs: the first this many iterations train only the new skills' embedding and
     /// relation vectors (encoders and the other skills frozen), at `new_skill_learning_rate`
@@ -222,6 +228,7 @@ impl Default for TrainConfig {
             virtual_soft_fraction: DEFAULT_VIRTUAL_SOFT_FRACTION,
             soft_margin: SoftMargin::Class,
             resample_every_iteration: false,
+            local_virtual_fraction: 0.0,
             early_stop: Some(EarlyStop::default()),
             new_skill_iterations: 0,
             new_skill_learning_rate: DEFAULT_LEARNING_RATE,
@@ -306,6 +313,12 @@ impl TrainConfig {
                     "must be positive",
                 ));
             }
+        }
+        if !(0.0..=1.0).contains(&self.local_virtual_fraction) {
+            return Err(GraphError::input(
+                "local_virtual_fraction",
+                "must be within [0, 1]",
+            ));
         }
         if !(0.0..=1.0).contains(&self.virtual_soft_fraction) {
             return Err(GraphError::input(
@@ -531,6 +544,7 @@ fn run(
     let soft = SoftSampling {
         virtual_fraction: cfg.virtual_soft_fraction,
         margin: cfg.soft_margin,
+        local_fraction: cfg.local_virtual_fraction,
     };
     let mut curve: Vec<CurvePoint> = Vec::with_capacity(cfg.iterations);
     let mut distinct_total = 0usize;
@@ -894,10 +908,12 @@ pub(crate) mod oracle {
             let calibrated = SoftSampling {
                 virtual_fraction: 0.5,
                 margin: SoftMargin::Class,
+                local_fraction: 0.5,
             };
             let reference = SoftSampling {
                 virtual_fraction: 0.0,
                 margin: SoftMargin::Sample,
+                local_fraction: 0.0,
             };
             check(Activation::Tanh, calibrated);
             check(Activation::LeakyRelu, reference);
