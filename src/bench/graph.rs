@@ -1,10 +1,12 @@
 //! `skillgraph bench graph`: training time and quality for the default protocol, step time, a
 //! warm retrain after an upload, training step time and peak memory at 32 / 320 / 3 200
 //! synthetic skills (each in a child process), query latency at 32 to 100 000 skills, and batch
-//! throughput.
+//! throughput; with `--peer torch`, the same training step and query in PyTorch
+//! (`bench/peer/torch_graph.py`) and the ratios of the two.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
@@ -40,6 +42,32 @@ pub struct GraphBenchArgs {
     /// Internal: measure one synthetic library size in this process and exit.
     #[arg(long, hide = true)]
     pub scale_child: Option<usize>,
+    /// After our figures, time the same training step and query in a peer implementation and
+    /// print the ratios (torch: `bench/peer/torch_graph.py`; set up with `bench/peer/setup.sh`).
+    #[arg(long, value_enum)]
+    pub peer: Option<Peer>,
+    /// Python interpreter that runs the peer.
+    #[arg(long, default_value = "bench/peer/.venv/bin/python")]
+    pub peer_python: PathBuf,
+}
+
+/// A peer implementation of the training step and the single query.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Peer {
+    /// PyTorch on the CPU.
+    Torch,
+}
+
+/// The PyTorch peer, run with `python -c` so it does not depend on the working directory.
+const TORCH_PEER: &str = include_str!("../../bench/peer/torch_graph.py");
+/// Iterations (of 10 steps) of the short run that times our step when `--reuse-model` skips
+/// the cold run.
+const PEER_STEP_ITERATIONS: usize = 5;
+
+/// Our figures the peer's are divided by, and the shapes it is given.
+struct OwnStep {
+    step_ms: f64,
+    distinct_entities: f64,
 }
 
 /// The paper library's schema and environments with `n` skills over `n / 2` synthetic task
@@ -194,6 +222,12 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     if let Some(n) = args.scale_child {
         return scale_child(&args.paths, n, args.scale_iterations);
     }
+    if args.peer.is_some() && !args.peer_python.is_file() {
+        anyhow::bail!(
+            "no Python interpreter at {}: run bench/peer/setup.sh (or pass --peer-python)",
+            args.peer_python.display()
+        );
+    }
     let library = Library::load(&args.paths.library)?;
     let protocol = args.loss.map(TrainConfig::with_loss).unwrap_or_default();
     let stored = if args.reuse_model {
@@ -201,6 +235,7 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     } else {
         None
     };
+    let mut own_step = None;
     let model = match stored {
         Some(model) => model,
         None => {
@@ -216,6 +251,10 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
                 "graph_distinct_entities_per_step {:.0} entities",
                 stats.mean_distinct_entities
             );
+            own_step = Some(OwnStep {
+                step_ms: stats.mean_step_ms,
+                distinct_entities: stats.mean_distinct_entities,
+            });
             model
         }
     };
@@ -270,6 +309,7 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     }
 
     let (p50, p99) = latency(&model, &paper, args.queries);
+    let query_p50_32 = p50;
     println!("query_us_p50_32 {p50:.1} us");
     println!("query_us_p99_32 {p99:.1} us");
     let mut n = 1_000;
@@ -294,5 +334,110 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     }
     let per_s = (rounds * batch.len()) as f64 / start.elapsed().as_secs_f64();
     println!("batch_query_per_s {per_s:.0} queries/s");
+
+    if let Some(Peer::Torch) = args.peer {
+        let own = match own_step {
+            Some(own) => own,
+            None => {
+                // `--reuse-model` skipped the cold run: time our step on a short one.
+                let cfg = TrainConfig {
+                    iterations: PEER_STEP_ITERATIONS,
+                    early_stop: None,
+                    ..protocol.clone()
+                };
+                let short = train(&library, &cfg, &mut |_| {})?;
+                let stats = &short.meta().stats;
+                println!("graph_step_ms_short_run {:.2} ms", stats.mean_step_ms);
+                OwnStep {
+                    step_ms: stats.mean_step_ms,
+                    distinct_entities: stats.mean_distinct_entities,
+                }
+            }
+        };
+        let peer = run_torch_peer(&args, &library, &protocol, &model, &own)?;
+        let step = peer_figure(&peer, "torch_graph_step_ms")?;
+        let query = peer_figure(&peer, "torch_query_us_p50")?;
+        println!("graph_step_ratio_vs_torch {:.2} x", step / own.step_ms);
+        println!("query_ratio_vs_torch {:.2} x", query / query_p50_32);
+    }
     Ok(())
+}
+
+/// A peer's figure: the name and value of one `name value unit` line.
+struct PeerLine {
+    name: String,
+    value: f64,
+}
+
+fn peer_figure(lines: &[PeerLine], name: &str) -> anyhow::Result<f64> {
+    lines
+        .iter()
+        .find(|l| l.name == name)
+        .map(|l| l.value)
+        .ok_or_else(|| anyhow::anyhow!("the torch peer printed no `{name}` line"))
+}
+
+/// Runs the torch peer on our shapes, prints its lines and returns them.
+fn run_torch_peer(
+    args: &GraphBenchArgs,
+    library: &Library,
+    protocol: &TrainConfig,
+    model: &GraphModel,
+    own: &OwnStep,
+) -> anyhow::Result<Vec<PeerLine>> {
+    use crate::graph::encoder::Activation;
+    if protocol.encoder.activation != Activation::Tanh {
+        anyhow::bail!("the torch peer implements tanh encoders only");
+    }
+    // Our steps encode `distinct_entities` env and task rows together; the peer splits them evenly.
+    let entities = own.distinct_entities.round().max(2.0) as usize;
+    let env_rows = entities / 2;
+    let hidden: Vec<String> = protocol
+        .encoder
+        .hidden
+        .iter()
+        .map(usize::to_string)
+        .collect();
+    let threads = std::thread::available_parallelism().map_or(1, usize::from);
+    let shapes = [
+        ("--n-skills", model.n_skills()),
+        ("--batch", protocol.batch),
+        ("--env-rows", env_rows),
+        ("--task-rows", entities - env_rows),
+        ("--env-dim", library.schema.environment.len()),
+        ("--task-dim", library.schema.task_layout().input_dim()),
+        ("--dim", protocol.encoder.dim),
+        ("--queries", args.queries),
+        ("--threads", threads),
+    ];
+    let mut cmd = Command::new(&args.peer_python);
+    cmd.args(["-c", TORCH_PEER, "--hidden", &hidden.join(",")]);
+    for (flag, value) in shapes {
+        cmd.arg(flag).arg(value.to_string());
+    }
+    let out = cmd
+        .stderr(std::process::Stdio::inherit())
+        .output()
+        .map_err(|e| anyhow::anyhow!("cannot run {}: {e}", args.peer_python.display()))?;
+    if !out.status.success() {
+        anyhow::bail!("the torch peer failed ({})", out.status);
+    }
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let mut lines = Vec::new();
+    for line in stdout.lines().filter(|l| !l.trim().is_empty()) {
+        let parts: Vec<&str> = line.split_whitespace().collect();
+        let value = match parts[..] {
+            [_, value, _] => value.parse::<f64>().ok(),
+            _ => None,
+        };
+        let value = value.ok_or_else(|| {
+            anyhow::anyhow!("the torch peer printed `{line}`, not `name value unit`")
+        })?;
+        println!("{}", parts.join(" "));
+        lines.push(PeerLine {
+            name: parts[0].to_string(),
+            value,
+        });
+    }
+    Ok(lines)
 }
