@@ -33,7 +33,9 @@ pub struct ScenarioArgs {
     /// `v_max,v_min,delta_h,n_o,r_atta`.
     #[arg(long, allow_hyphen_values = true)]
     pub task: String,
-    /// Policy for the learning team: `random`, `scripted`, or a skill file (`*.safetensors`).
+    /// Policy for the learning team: `random`, `scripted`, a skill file (`*.safetensors`), or a blend
+    /// of skill files `blend:FILE=WEIGHT,FILE=WEIGHT…` acting with `a = Σ w_j μ_j(o)`
+    /// (`blend-norm:…`: rescaled to the members' mean action norm).
     #[arg(long, default_value = "random")]
     pub policy: String,
     /// Episode length in steps (default: the simulator's 200).
@@ -174,22 +176,26 @@ pub fn select_policy(name: &str, cfg: &mut SimConfig, seed: u64) -> Result<Polic
     match name {
         "random" => Ok(Box::new(policy::random(seed))),
         "scripted" => Ok(Box::new(policy::scripted(cfg))),
+        spec if spec.starts_with("blend:") || spec.starts_with("blend-norm:") => {
+            use crate::marl::policy::BlendRule;
+            let (rule, list) = match spec.strip_prefix("blend:") {
+                Some(list) => (BlendRule::Sum, list),
+                None => (BlendRule::NormPreserving, &spec["blend-norm:".len()..]),
+            };
+            let members = parse_blend(list, cfg)?;
+            Ok(Box::new(move |obs: &[f32], actions: &mut [f32]| {
+                let refs: Vec<(&crate::marl::policy::Policy, f64)> =
+                    members.iter().map(|(p, w)| (p, *w)).collect();
+                // Same dims by construction and finite observations: blending cannot fail.
+                if let Ok(out) = crate::marl::policy::blend_with(&refs, obs, rule) {
+                    for (a, b) in actions.iter_mut().zip(out) {
+                        *a = b as f32;
+                    }
+                }
+            }))
+        }
         path if std::path::Path::new(path).is_file() => {
-            let bytes = std::fs::read(path)
-                .map_err(|e| InputError::new(format!("--policy: cannot read {path}: {e}")))?;
-            let actor = crate::marl::policy::Policy::from_safetensors(&bytes)
-                .map_err(|e| InputError::new(format!("--policy: {path}: {e}")))?;
-            // Adversarial: health observed or not, as the skill was trained; checked below.
-            let _ = cfg.match_obs_dim(actor.obs_dim());
-            if actor.obs_dim() != cfg.obs_dim() || actor.act_dim() != crate::sim::ACT_DIM {
-                return Err(InputError::new(format!(
-                    "--policy: {path} maps {} observations to {} actions, this simulator needs {} → {}",
-                    actor.obs_dim(),
-                    actor.act_dim(),
-                    cfg.obs_dim(),
-                    crate::sim::ACT_DIM
-                )));
-            }
+            let actor = load_actor(path, cfg)?;
             Ok(Box::new(move |obs: &[f32], actions: &mut [f32]| {
                 // The simulator's observations are finite, which is all `act` checks.
                 if let Ok(out) = actor.act(obs) {
@@ -198,9 +204,62 @@ pub fn select_policy(name: &str, cfg: &mut SimConfig, seed: u64) -> Result<Polic
             }))
         }
         other => Err(InputError::new(format!(
-            "--policy: unknown policy `{other}` (expected random, scripted or a skill file)"
+            "--policy: unknown policy `{other}` (expected random, scripted, a skill file or \
+             blend:FILE=WEIGHT,FILE=WEIGHT…)"
         ))),
     }
+}
+
+/// A skill file's actor, checked against the simulator's observation and action widths.
+fn load_actor(path: &str, cfg: &mut SimConfig) -> Result<crate::marl::policy::Policy, InputError> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| InputError::new(format!("--policy: cannot read {path}: {e}")))?;
+    let actor = crate::marl::policy::Policy::from_safetensors(&bytes)
+        .map_err(|e| InputError::new(format!("--policy: {path}: {e}")))?;
+    // Adversarial: health observed or not, as the skill was trained; checked below.
+    let _ = cfg.match_obs_dim(actor.obs_dim());
+    if actor.obs_dim() != cfg.obs_dim() || actor.act_dim() != crate::sim::ACT_DIM {
+        return Err(InputError::new(format!(
+            "--policy: {path} maps {} observations to {} actions, this simulator needs {} → {}",
+            actor.obs_dim(),
+            actor.act_dim(),
+            cfg.obs_dim(),
+            crate::sim::ACT_DIM
+        )));
+    }
+    Ok(actor)
+}
+
+/// `FILE=WEIGHT,FILE=WEIGHT…` of `--policy blend:…`: the decision's blend `a = Σ w_j μ_j(o)`
+/// (SPEC §3.5), weights as given (positive and finite).
+fn parse_blend(
+    spec: &str,
+    cfg: &mut SimConfig,
+) -> Result<Vec<(crate::marl::policy::Policy, f64)>, InputError> {
+    let mut members = Vec::new();
+    for part in spec.split(',').filter(|p| !p.is_empty()) {
+        let (path, weight) = part.rsplit_once('=').ok_or_else(|| {
+            InputError::new(format!(
+                "--policy blend: `{part}` is not FILE=WEIGHT (e.g. skills/floc_3_fixed.safetensors=0.5)"
+            ))
+        })?;
+        let weight: f64 = weight
+            .parse()
+            .ok()
+            .filter(|w: &f64| w.is_finite() && *w > 0.0)
+            .ok_or_else(|| {
+                InputError::new(format!(
+                    "--policy blend: the weight of {path} must be a positive number, not `{weight}`"
+                ))
+            })?;
+        members.push((load_actor(path, cfg)?, weight));
+    }
+    if members.is_empty() {
+        return Err(InputError::new(
+            "--policy blend: name at least one FILE=WEIGHT".to_string(),
+        ));
+    }
+    Ok(members)
 }
 
 /// `sim run` / `sim render`: an adversarial episode lasts until a team is eliminated or the
@@ -404,6 +463,50 @@ mod tests {
         );
         let err = scenario_config(&scenario("fixed,6", "flocking", "1,x,0.4,3")).unwrap_err();
         assert_eq!(err.0, "--task: `x` is not a number");
+    }
+
+    #[test]
+    fn blend_policies_are_checked_and_act_with_the_weighted_sum() {
+        let mut cfg = scenario_config(&scenario("fixed,6", "flocking", "1,0,0.6,3")).unwrap();
+        for (spec, want) in [
+            ("blend:", "name at least one"),
+            (
+                "blend:skills/floc_3_fixed.safetensors",
+                "is not FILE=WEIGHT",
+            ),
+            (
+                "blend:skills/floc_3_fixed.safetensors=-1",
+                "must be a positive number",
+            ),
+            (
+                "blend:skills/floc_3_fixed.safetensors=nan",
+                "must be a positive number",
+            ),
+            (
+                "blend:no-such.safetensors=1",
+                "cannot read no-such.safetensors",
+            ),
+        ] {
+            let err = select_policy(spec, &mut cfg, 0).err().expect(spec);
+            assert!(err.0.contains(want), "{spec}: {}", err.0);
+        }
+        let root = env!("CARGO_MANIFEST_DIR");
+        let (a, b) = (
+            format!("{root}/skills/floc_3_fixed.safetensors"),
+            format!("{root}/skills/floc_4_fixed.safetensors"),
+        );
+        let mut blend = select_policy(&format!("blend:{a}=0.25,{b}=0.75"), &mut cfg, 0).unwrap();
+        let load = |p: &str| {
+            crate::marl::policy::Policy::from_safetensors(&std::fs::read(p).unwrap()).unwrap()
+        };
+        let obs: Vec<f32> = (0..cfg.obs_dim()).map(|i| (i as f32 * 0.3).sin()).collect();
+        let (pa, pb) = (load(&a).act(&obs).unwrap(), load(&b).act(&obs).unwrap());
+        let mut got = vec![0.0f32; 2];
+        blend(&obs, &mut got);
+        for k in 0..2 {
+            let want = (0.25 * f64::from(pa[k]) + 0.75 * f64::from(pb[k])) as f32;
+            assert!((got[k] - want).abs() < 1e-6, "{got:?}");
+        }
     }
 
     #[test]

@@ -59,9 +59,30 @@ impl Policy {
     }
 }
 
+/// How a blend combines its members' actions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BlendRule {
+    /// `a = Σ_j w_j μ_j(o)` (SPEC §3.5; the default).
+    #[default]
+    Sum,
+    /// The weighted sum rescaled, per action vector, to the weighted mean of the members' action
+    /// norms (then clipped to [−1, 1]): members that pull in different directions no longer slow
+    /// the robot down.
+    NormPreserving,
+}
+
 /// The blended action of a decision, `a = Σ_j w_j μ_j(o)` (SPEC §3.5), for a row-major batch of
 /// observations; every member must map the same dims. Accumulated in f64.
 pub fn blend(members: &[(&Policy, f64)], obs: &[f32]) -> Result<Vec<f64>, MarlError> {
+    blend_with(members, obs, BlendRule::Sum)
+}
+
+/// [`blend`] under `rule`.
+pub fn blend_with(
+    members: &[(&Policy, f64)],
+    obs: &[f32],
+    rule: BlendRule,
+) -> Result<Vec<f64>, MarlError> {
     let Some((first, _)) = members.first() else {
         return Err(MarlError::Config("a blend needs at least one skill".into()));
     };
@@ -77,9 +98,23 @@ pub fn blend(members: &[(&Policy, f64)], obs: &[f32]) -> Result<Vec<f64>, MarlEr
         )));
     }
     let mut blended = vec![0.0f64; obs.len() / obs_dim.max(1) * act_dim];
+    let mut norms = vec![0.0f64; blended.len() / act_dim.max(1)];
     for (policy, weight) in members {
-        for (b, a) in blended.iter_mut().zip(policy.act(obs)?) {
-            *b += weight * f64::from(a);
+        let actions = policy.act(obs)?;
+        for (b, a) in blended.iter_mut().zip(&actions) {
+            *b += weight * f64::from(*a);
+        }
+        for (n, a) in norms.iter_mut().zip(actions.chunks(act_dim.max(1))) {
+            *n += weight * a.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
+        }
+    }
+    if rule == BlendRule::NormPreserving {
+        for (row, want) in blended.chunks_mut(act_dim.max(1)).zip(&norms) {
+            let have = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if have > 1e-12 {
+                row.iter_mut()
+                    .for_each(|x| *x = (*x * want / have).clamp(-1.0, 1.0));
+            }
         }
     }
     Ok(blended)
@@ -115,5 +150,46 @@ mod tests {
             .to_string()
             .contains("obs_dim = 28"));
         assert!(policy.act(&[f32::NAN; 28]).is_err());
+    }
+
+    fn random_policy(seed: u64) -> Policy {
+        let config = MaddpgConfig::paper(FLOCKING_NET);
+        let state = LearnerState::init(28, 2, &config, &mut ChaCha8Rng::seed_from_u64(seed));
+        let meta = SkillMeta {
+            family: "flocking".into(),
+            env: vec![],
+            task: vec![],
+            training: serde_json::Value::Null,
+        };
+        Policy::from_safetensors(&Skill::from_learner(meta, &state, false).to_bytes().unwrap())
+            .unwrap()
+    }
+
+    #[test]
+    fn the_norm_preserving_blend_keeps_the_direction_and_takes_the_mean_norm() {
+        let (a, b) = (random_policy(1), random_policy(2));
+        let obs: Vec<f32> = (0..4 * 28).map(|i| (i as f32 * 0.37).cos()).collect();
+        let members = [(&a, 0.3), (&b, 0.7)];
+        let sum = blend(&members, &obs).unwrap();
+        let kept = blend_with(&members, &obs, BlendRule::NormPreserving).unwrap();
+        let (aa, ab) = (a.act(&obs).unwrap(), b.act(&obs).unwrap());
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        for r in 0..4 {
+            let row = |v: &[f32]| {
+                v[2 * r..2 * r + 2]
+                    .iter()
+                    .map(|x| f64::from(*x))
+                    .collect::<Vec<_>>()
+            };
+            let s = &sum[2 * r..2 * r + 2];
+            let want = 0.3 * norm(&row(&aa)) + 0.7 * norm(&row(&ab));
+            let k = &kept[2 * r..2 * r + 2];
+            // same direction as the weighted sum, the members' mean norm (none clipped here)
+            assert!((s[0] * k[1] - s[1] * k[0]).abs() < 1e-9 && s[0] * k[0] + s[1] * k[1] > 0.0);
+            if k.iter().all(|x| x.abs() < 1.0) {
+                assert!((norm(k) - want).abs() < 1e-9, "{k:?} vs {want}");
+            }
+            assert!(norm(k) >= norm(s) - 1e-12);
+        }
     }
 }
