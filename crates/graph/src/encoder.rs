@@ -348,11 +348,21 @@ impl Encoder {
 
 /// `y += Σ_i x_i · W[i, :]` for a row-major `in × out` matrix, compiled for AVX2/AVX-512 too and
 /// picked at run time. The outputs are taken in blocks held in registers across all inputs, so each
-/// weight is read once and `y` is loaded and stored once per block.
+/// weight is read once and `y` is loaded and stored once per block; every output sums its inputs in
+/// the same order whatever the block, so the result does not depend on the block size.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx2+fma", "x86_64+avx2+fma"))]
 fn axpy_rows(x: &[f32], w: &[f32], y: &mut [f32]) {
     let out = y.len();
     let mut o = 0;
+    // 256 outputs are 16 AVX-512 registers (of 32): one pass over the weights, row after row.
+    // With AVX2's 16 registers a block of 64 (8 of them) is the widest that does not spill.
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        while o + 256 <= out {
+            axpy_block::<256>(x, w, out, o, y);
+            o += 256;
+        }
+    }
     while o + 64 <= out {
         axpy_block::<64>(x, w, out, o, y);
         o += 64;
@@ -458,6 +468,27 @@ mod tests {
             for k in 0..8 {
                 assert!((batch[r * 8 + k] - single[k]).abs() < 1e-5);
             }
+        }
+    }
+
+    #[test]
+    fn the_blocked_single_row_product_equals_a_plain_sum_for_every_width() {
+        // widths that take the 256-, 64- and 8-blocks and the remainder
+        for out in [300usize, 256, 96, 13] {
+            let inp = 37;
+            let w: Vec<f32> = (0..inp * out)
+                .map(|i| ((i * 31 % 17) as f32 - 8.0) * 0.01)
+                .collect();
+            let x: Vec<f32> = (0..inp).map(|i| (i as f32 * 0.7).sin()).collect();
+            let mut y: Vec<f32> = (0..out).map(|o| o as f32 * 0.001).collect();
+            let mut want = y.clone();
+            for (o, yo) in want.iter_mut().enumerate() {
+                for i in 0..inp {
+                    *yo += x[i] * w[i * out + o];
+                }
+            }
+            axpy_rows(&x, &w, &mut y);
+            assert_eq!(y, want, "width {out}");
         }
     }
 
