@@ -1,5 +1,5 @@
-//! Probes, metrics, request ids, compression, problem bodies outside the handlers, and the
-//! not-ready phase before the first model.
+//! Probes, metrics, request ids, compression, problem bodies outside the handlers, the
+//! not-ready phase before the first model, and the shipped model on a fresh server.
 
 use std::time::{Duration, Instant};
 
@@ -7,7 +7,8 @@ use reqwest::StatusCode;
 use serde_json::{json, Value};
 
 use crate::helpers::{
-    small_library_dir, small_model, spawn_app, spawn_app_with, spawn_server, tiny_protocol, WAIT,
+    paper_model, skills_dir, small_library_dir, small_model, spawn_app, spawn_app_with,
+    spawn_server, tiny_protocol, wait_ready, WAIT,
 };
 
 fn centre_query() -> Value {
@@ -162,5 +163,60 @@ async fn queries_by_feature_name_answer_like_vectors() {
     assert_eq!(by_vector, by_name);
     let r: Value = app.query(&json!({"environment": [1, 6], "family": "flocking", "task": [1, 0, 0.4, 3], "top_k": 2})).await.json().await.unwrap();
     assert_eq!(r["ranking"].as_array().unwrap().len(), 2);
+    app.stop().await;
+}
+
+/// The version of the library's shipped model (`skills/graph.safetensors`).
+fn shipped_version() -> String {
+    let bytes = std::fs::read(skills_dir().join("graph.safetensors")).unwrap();
+    skillgraph::graph::GraphModel::from_bytes(&bytes)
+        .unwrap()
+        .version()
+        .to_string()
+}
+
+#[tokio::test]
+async fn a_fresh_server_imports_the_shipped_model_when_it_matches_the_library() {
+    let model = paper_model().await;
+    let app = spawn_server(&skills_dir(), &model, |c| c.graph.import_model = None).await;
+    // ready at once: nothing was trained
+    let ready: Value = app.get("/readyz").await.json().await.unwrap();
+    assert_eq!(ready["ready"], true, "{ready}");
+    assert_eq!(ready["model_version"], shipped_version());
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_shipped_model_of_another_library_is_ignored_and_the_first_training_runs() {
+    // the small library beside a copy of the full library's shipped model
+    let dir = tempfile::tempdir().unwrap();
+    let small = small_library_dir();
+    for entry in std::fs::read_dir(&small).unwrap() {
+        let path = entry.unwrap().path();
+        std::fs::copy(&path, dir.path().join(path.file_name().unwrap())).unwrap();
+    }
+    std::fs::copy(
+        skills_dir().join("graph.safetensors"),
+        dir.path().join("graph.safetensors"),
+    )
+    .unwrap();
+    let model = small_model().await;
+    let app = spawn_server(dir.path(), &model, |c| c.graph.import_model = None).await;
+    let ready = wait_ready(&app.client, &app.base).await;
+    let version = ready["model_version"].as_str().unwrap().to_string();
+    assert_ne!(version, shipped_version());
+    let status: Value = app.get("/v1/graph").await.json().await.unwrap();
+    assert_eq!(status["active_version"], version);
+    let runs: Value = app
+        .client
+        .get(format!("{}/v1/graph/runs", app.base))
+        .bearer_auth(&app.operator)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    assert!(runs.to_string().contains("startup"), "{runs}");
     app.stop().await;
 }
