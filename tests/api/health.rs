@@ -208,12 +208,8 @@ async fn a_shipped_model_of_another_library_is_ignored_and_the_first_training_ru
     let status: Value = app.get("/v1/graph").await.json().await.unwrap();
     assert_eq!(status["active_version"], version);
     let runs: Value = app
-        .client
-        .get(format!("{}/v1/graph/runs", app.base))
-        .bearer_auth(&app.operator)
-        .send()
+        .get_as_operator("/v1/graph/runs")
         .await
-        .unwrap()
         .json()
         .await
         .unwrap();

@@ -215,13 +215,7 @@ async fn a_revoked_token_is_refused_on_its_next_request() {
             .status(),
         200
     );
-    let r = app
-        .client
-        .get(app.url("/v1/tokens"))
-        .bearer_auth(&app.operator)
-        .send()
-        .await
-        .unwrap();
+    let r = app.get_as_operator("/v1/tokens").await;
     assert_eq!(r.status(), 200);
     let list: Value = r.json().await.unwrap();
     let items = list["items"].as_array().unwrap();
@@ -271,12 +265,8 @@ async fn a_revoked_token_is_refused_on_its_next_request() {
         200
     );
     let list: Value = app
-        .client
-        .get(app.url("/v1/tokens"))
-        .bearer_auth(&app.operator)
-        .send()
+        .get_as_operator("/v1/tokens")
         .await
-        .unwrap()
         .json()
         .await
         .unwrap();

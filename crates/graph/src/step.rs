@@ -525,10 +525,8 @@ pub fn loss_and_grad(
     let mut select = 0.0f64;
     if spec.select > 0.0 {
         let in_class = |k: usize| b.soft_virtual[k] != 0.0 && b.soft_margin[k] == 0.0;
-        let rows_in = (0..2 * nb)
-            .chain((0..2 * nb).filter(|&k| in_class(k)).map(|k| 2 * nb + k))
-            .collect::<Vec<usize>>();
-        let count = rows_in.len() as f32;
+        let count = (2 * nb + (0..2 * nb).filter(|&k| in_class(k)).count()) as f32;
+        let rows_in = (0..2 * nb).chain((0..2 * nb).filter(|&k| in_class(k)).map(|k| 2 * nb + k));
         for r in rows_in {
             let short = SELECT_TARGET as f32 - s[r];
             if short > 0.0 {
