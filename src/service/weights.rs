@@ -51,13 +51,13 @@ pub fn check(
     if skill.act_dim() != act_dim {
         return Err(bad(format!(
             "`actor.fc{}.weight` gives {} outputs but act_dim is {act_dim}",
-            skill.actor.layers.len(),
+            skill.actor.layers().len(),
             skill.act_dim()
         )));
     }
     Ok(WeightsInfo {
         sha256: hex::encode(Sha256::digest(bytes)),
-        actor_layers: skill.actor.layers.len(),
+        actor_layers: skill.actor.layers().len(),
         has_critic: skill.critic.is_some(),
     })
 }

@@ -1,4 +1,4 @@
-//! The training step by hand (SPEC §3.4): encoder forward and backward with blocked matrix
+//! The training step by hand (SPEC §3.4): encoder forward and backward with the shared matrix
 //! products, the TransH score of every row and its gradient, the loss terms, and AdamW — on flat
 //! parameter and gradient buffers that are reused from step to step, so a step allocates nothing
 //! large. The env and task encoders run on two threads. `train.rs`'s tests check every gradient
@@ -6,7 +6,9 @@
 
 use std::ops::Range;
 
-use crate::encoder::{Activation, Dense, LEAKY_SLOPE};
+use skillgraph_nn::{matmul, Strides};
+
+use crate::encoder::{Activation, Dense};
 use crate::samples::StepBatch;
 use crate::train::{Losses, SELECT_TARGET};
 use crate::transh::{Tables, LAMBDA};
@@ -146,74 +148,6 @@ impl Params {
     }
 }
 
-/// `C = A·B + beta·C` for row-major `C` (`m × n`) with the given strides of `A` (`m × k`) and
-/// `B` (`k × n`); checks that every index the product touches is inside its slice.
-#[allow(clippy::too_many_arguments)]
-fn gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    (rsa, csa): (usize, usize),
-    b: &[f32],
-    (rsb, csb): (usize, usize),
-    beta: f32,
-    c: &mut [f32],
-) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    let last = |rows: usize, cols: usize, rs: usize, cs: usize| (rows - 1) * rs + (cols - 1) * cs;
-    assert!(c.len() >= m * n, "gemm: C is too short");
-    if k == 0 {
-        c[..m * n].iter_mut().for_each(|x| *x *= beta);
-        return;
-    }
-    assert!(a.len() > last(m, k, rsa, csa), "gemm: A is too short");
-    assert!(b.len() > last(k, n, rsb, csb), "gemm: B is too short");
-    // SAFETY: the asserts above: every element the product reads or writes lies inside `a`, `b`
-    // and `c` for the strides passed here.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            rsa as isize,
-            csa as isize,
-            b.as_ptr(),
-            rsb as isize,
-            csb as isize,
-            beta,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        );
-    }
-}
-
-/// The derivative of the activation from its output `y` (tanh: 1 − y²; the ReLUs: by sign).
-fn act_grad(a: Activation, y: f32) -> f32 {
-    match a {
-        Activation::Tanh => 1.0 - y * y,
-        Activation::LeakyRelu => {
-            if y > 0.0 {
-                1.0
-            } else {
-                LEAKY_SLOPE
-            }
-        }
-        Activation::Relu => {
-            if y > 0.0 {
-                1.0
-            } else {
-                0.0
-            }
-        }
-    }
-}
-
 /// One encoder's activations of a step (`outs[0]` is the input), kept for the backward pass.
 #[derive(Default)]
 struct EncoderCache {
@@ -247,16 +181,15 @@ fn forward(
         }
         let w = &data[l.w..l.w + l.in_dim * l.out_dim];
         // Z = H · Wᵀ + b: Wᵀ(i, o) = W[o·in + i]
-        gemm(
-            rows,
-            l.in_dim,
-            l.out_dim,
+        matmul(
+            (rows, l.in_dim, l.out_dim),
             h,
-            (l.in_dim, 1),
+            Strides::row_major(l.in_dim),
             w,
-            (1, l.in_dim),
-            1.0,
+            Strides::transposed(l.in_dim),
             y,
+            Strides::row_major(l.out_dim),
+            true,
         );
         let a = if li == last { Activation::Tanh } else { hidden };
         a.apply_slice(y);
@@ -281,21 +214,20 @@ fn backward(
         let y = &cache.outs[li + 1];
         // dZ = dY ⊙ act'(Y), in place in `grad`
         for (g, &yv) in cache.grad.iter_mut().zip(y) {
-            *g *= act_grad(a, yv);
+            *g *= a.grad_from_output(yv);
         }
         let x = &cache.outs[li];
         let (w_at, b_at) = (l.w - base, l.b - base);
         // dW = dZᵀ · X (out × in)
-        gemm(
-            l.out_dim,
-            rows,
-            l.in_dim,
+        matmul(
+            (l.out_dim, rows, l.in_dim),
             &cache.grad,
-            (1, l.out_dim),
+            Strides::transposed(l.out_dim),
             x,
-            (l.in_dim, 1),
-            0.0,
+            Strides::row_major(l.in_dim),
             &mut grads[w_at..w_at + l.out_dim * l.in_dim],
+            Strides::row_major(l.in_dim),
+            false,
         );
         let gb = &mut grads[b_at..b_at + l.out_dim];
         gb.iter_mut().for_each(|v| *v = 0.0);
@@ -309,16 +241,15 @@ fn backward(
             let w = &data[l.w..l.w + l.in_dim * l.out_dim];
             cache.grad_next.clear();
             cache.grad_next.resize(rows * l.in_dim, 0.0);
-            gemm(
-                rows,
-                l.out_dim,
-                l.in_dim,
+            matmul(
+                (rows, l.out_dim, l.in_dim),
                 &cache.grad,
-                (l.out_dim, 1),
+                Strides::row_major(l.out_dim),
                 w,
-                (l.in_dim, 1),
-                0.0,
+                Strides::row_major(l.in_dim),
                 &mut cache.grad_next,
+                Strides::row_major(l.in_dim),
+                false,
             );
             std::mem::swap(&mut cache.grad, &mut cache.grad_next);
         }
@@ -344,7 +275,10 @@ pub struct AdamW {
     beta1: f32,
     beta2: f32,
     eps: f32,
-    t: i32,
+    /// Updates each parameter has had: its own bias correction, so a parameter that starts moving
+    /// late (the encoders after a warm run's new-skill phase) takes Adam's first-step size, not
+    /// the larger one a shared count would give its empty moments.
+    t: Vec<u32>,
     m: Vec<f32>,
     v: Vec<f32>,
 }
@@ -357,7 +291,7 @@ impl AdamW {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
-            t: 0,
+            t: vec![0; len],
             m: vec![0.0; len],
             v: vec![0.0; len],
         }
@@ -373,19 +307,27 @@ impl AdamW {
     /// moments, stay as they are.
     pub fn step_ranges(&mut self, params: &mut [f32], grads: &[f32], ranges: &[Range<usize>]) {
         assert!(params.len() == self.m.len() && grads.len() == self.m.len());
-        self.t += 1;
         let (b1, b2) = (self.beta1, self.beta2);
-        let c1 = 1.0 - b1.powi(self.t);
-        let c2 = 1.0 - b2.powi(self.t);
         let decay = 1.0 - self.lr * self.weight_decay;
         let (lr, eps) = (self.lr, self.eps);
+        // Neighbouring parameters almost always share their count: recompute the corrections
+        // only when it changes.
+        let (mut at, mut c1, mut c2) = (0u32, 0.0f32, 0.0f32);
         for r in ranges {
-            for (((p, &g), m), v) in params[r.clone()]
+            for ((((p, &g), m), v), t) in params[r.clone()]
                 .iter_mut()
                 .zip(&grads[r.clone()])
                 .zip(self.m[r.clone()].iter_mut())
                 .zip(self.v[r.clone()].iter_mut())
+                .zip(self.t[r.clone()].iter_mut())
             {
+                *t += 1;
+                if *t != at {
+                    at = *t;
+                    let n = i32::try_from(at).unwrap_or(i32::MAX);
+                    c1 = 1.0 - b1.powi(n);
+                    c2 = 1.0 - b2.powi(n);
+                }
                 *m = b1 * *m + (1.0 - b1) * g;
                 *v = b2 * *v + (1.0 - b2) * g * g;
                 let (mh, vh) = (*m / c1, *v / c2);
@@ -661,5 +603,28 @@ pub fn loss_and_grad(
         select,
         entity,
         orth,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_parameter_that_starts_moving_late_takes_adams_first_step() {
+        // Parameter 0 alone for 5 steps (g = 1), then both (g = (1, 2)). Parameter 1's first
+        // update is Adam's first step, lr · m̂/√v̂ = lr · g/|g| = 0.1; a count shared with
+        // parameter 0 (t = 6) would give 0.1 · (0.2/0.4686)/√(0.004/0.005985) = 0.0522.
+        let mut opt = AdamW::new(2, 0.1, 0.0);
+        let mut p = vec![0.0f32, 0.0];
+        for _ in 0..5 {
+            opt.step_ranges(&mut p, &[1.0, 0.0], &[0..1]);
+        }
+        assert_eq!(p[1], 0.0, "outside its range a parameter stays");
+        let before = p[0];
+        opt.step(&mut p, &[1.0, 2.0]);
+        assert!((p[1] + 0.1).abs() < 1e-6, "{}", p[1]);
+        // parameter 0 at its sixth step with a constant gradient: m̂/√v̂ = 1 again
+        assert!((before - p[0] - 0.1).abs() < 1e-5, "{}", before - p[0]);
     }
 }

@@ -90,7 +90,10 @@ pub const WARM_NEW_SKILL_ITERATIONS: usize = 20;
 /// joint steps move every encoder weight by about the learning rate in one direction: measured
 /// after an upload to the paper library, at 1e-4 the in-class points selected fell from 710 to 0
 /// of 759 in the first joint iteration (recovering to 584 by the 60th), at 1e-5 to 648, back
-/// above the starting model's fraction within 9 iterations.
+/// above the starting model's fraction within 9 iterations. (Those runs shared one Adam step
+/// count across parameters, which made the encoders' first joint steps 1.4–2.8 times the rate;
+/// with per-parameter counts the first iteration falls from 698 to 661 of 736 old-skill points
+/// and the bar is met after 4 joint iterations, docs/decisions.md.)
 pub const WARM_LEARNING_RATE_FRACTION: f64 = 0.01;
 
 /// Score margin above α_high that every in-class point needs before training may stop early.

@@ -80,7 +80,7 @@ impl Adam {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mlp::{Linear, MlpSpec, NetShape, OutputActivation};
+    use crate::mlp::{Dense, MlpSpec, NetShape, OutputActivation};
 
     fn one_param_mlp(value: f32) -> Mlp {
         let spec = MlpSpec {
@@ -92,15 +92,11 @@ mod tests {
             output: 1,
             activation: OutputActivation::Linear,
         };
-        Mlp {
+        Mlp::from_layers(
             spec,
-            layers: vec![Linear {
-                in_dim: 1,
-                out_dim: 1,
-                weight: vec![value],
-                bias: vec![0.0],
-            }],
-        }
+            vec![Dense::new(1, 1, vec![value], vec![0.0]).unwrap()],
+        )
+        .unwrap()
     }
 
     #[test]
@@ -114,8 +110,8 @@ mod tests {
             },
         );
         adam.step(&mut mlp, &mut [vec![3.0], vec![-0.5]]);
-        assert!((mlp.layers[0].weight[0] - 0.9).abs() < 1e-6);
-        assert!((mlp.layers[0].bias[0] - 0.1).abs() < 1e-6);
+        assert!((mlp.layers()[0].weight()[0] - 0.9).abs() < 1e-6);
+        assert!((mlp.layers()[0].bias()[0] - 0.1).abs() < 1e-6);
     }
 
     #[test]
@@ -129,9 +125,9 @@ mod tests {
             },
         );
         for _ in 0..500 {
-            let w = mlp.layers[0].weight[0];
+            let w = mlp.layers()[0].weight()[0];
             adam.step(&mut mlp, &mut [vec![2.0 * (w - 1.5)], vec![0.0]]);
         }
-        assert!((mlp.layers[0].weight[0] - 1.5).abs() < 1e-2);
+        assert!((mlp.layers()[0].weight()[0] - 1.5).abs() < 1e-2);
     }
 }

@@ -1,77 +1,13 @@
-//! Hand-written backward pass of an [`Mlp`] on plain f32 buffers with gemm: the alternative to
+//! Hand-written backward pass of an [`Mlp`] on plain f32 buffers with the shared matrix product
+//! (`skillgraph_nn::matmul`; the forward records through each layer's own product): the alternative to
 //! the candle autograd update (docs/library.md "Speed"). A forward pass records each layer's
 //! input and pre-activation on a [`Tape`]; [`backward`] turns dL/d(output) into parameter
 //! gradients in [`Mlp::tensors`] order and, if asked, dL/d(input). Buffers are reused, so an
 //! update allocates nothing once warm.
 
-use crate::mlp::{Mlp, OutputActivation, LEAKY_SLOPE};
+use skillgraph_nn::{matmul, Activation, Strides};
 
-/// `dst[m × n] (+)= lhs[m × k] · rhs[k × n]` with explicit (column, row) strides, as `gemm`
-/// takes them. Every stride pattern used here is checked against the slice lengths first, so
-/// the call is sound for any input.
-#[allow(clippy::too_many_arguments)]
-fn matmul(
-    (m, n, k): (usize, usize, usize),
-    dst: &mut [f32],
-    (dst_cs, dst_rs): (usize, usize),
-    accumulate: bool,
-    lhs: &[f32],
-    (lhs_cs, lhs_rs): (usize, usize),
-    rhs: &[f32],
-    (rhs_cs, rhs_rs): (usize, usize),
-) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    let reach = |rows: usize, cols: usize, rs: usize, cs: usize| {
-        (rows - 1)
-            .checked_mul(rs)
-            .and_then(|a| (cols - 1).checked_mul(cs).and_then(|b| a.checked_add(b)))
-    };
-    assert!(
-        reach(m, n, dst_rs, dst_cs).is_some_and(|r| r < dst.len()),
-        "matmul: dst too small"
-    );
-    if k == 0 {
-        if !accumulate {
-            dst.fill(0.0);
-        }
-        return;
-    }
-    assert!(
-        reach(m, k, lhs_rs, lhs_cs).is_some_and(|r| r < lhs.len()),
-        "matmul: lhs too small"
-    );
-    assert!(
-        reach(k, n, rhs_rs, rhs_cs).is_some_and(|r| r < rhs.len()),
-        "matmul: rhs too small"
-    );
-    // SAFETY: the asserts above bound the largest offset each operand is read or written at by
-    // its slice's length; the operands do not alias (one &mut, two & borrows).
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            dst_cs as isize,
-            dst_rs as isize,
-            accumulate,
-            lhs.as_ptr(),
-            lhs_cs as isize,
-            lhs_rs as isize,
-            rhs.as_ptr(),
-            rhs_cs as isize,
-            rhs_rs as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            gemm::Parallelism::None,
-        );
-    }
-}
+use crate::mlp::{Mlp, OutputActivation, LEAKY_SLOPE};
 
 /// What a forward pass keeps for the backward pass.
 #[derive(Debug, Default, Clone)]
@@ -89,48 +25,29 @@ pub struct Tape {
 
 /// Forward pass of `rows` inputs recording the tape; returns the output (rows × output).
 pub fn forward<'t>(mlp: &Mlp, x: &[f32], rows: usize, tape: &'t mut Tape) -> &'t [f32] {
-    assert!(mlp.is_consistent(), "backprop: inconsistent network");
     assert_eq!(
         Some(x.len()),
-        rows.checked_mul(mlp.spec.input),
+        rows.checked_mul(mlp.spec().input),
         "backprop: input shape"
     );
-    let layers = mlp.layers.len();
+    let layers = mlp.layers().len();
     tape.rows = rows;
     tape.inputs.resize_with(layers, Vec::new);
     tape.pre.resize_with(layers, Vec::new);
     tape.inputs[0].clear();
     tape.inputs[0].extend_from_slice(x);
-    for (l, layer) in mlp.layers.iter().enumerate() {
-        let (i, o) = (layer.in_dim, layer.out_dim);
+    for (l, layer) in mlp.layers().iter().enumerate() {
         let mut z = std::mem::take(&mut tape.pre[l]);
-        z.clear();
-        for _ in 0..rows {
-            z.extend_from_slice(&layer.bias);
-        }
-        matmul(
-            (rows, o, i),
-            &mut z,
-            (1, o),
-            true,
-            &tape.inputs[l],
-            (1, i),
-            &layer.weight,
-            (i, 1),
-        );
-        let next = if l + 1 < layers {
-            &mut tape.inputs[l + 1]
+        z.resize(rows * layer.out_dim(), 0.0);
+        layer.forward(&tape.inputs[l], rows, &mut z);
+        let (next, activation) = if l + 1 < layers {
+            (&mut tape.inputs[l + 1], Activation::LeakyRelu)
         } else {
-            &mut tape.out
+            (&mut tape.out, mlp.spec().activation.activation())
         };
         next.clear();
-        if l + 1 < layers {
-            next.extend(z.iter().map(|&v| v.max(LEAKY_SLOPE * v)));
-        } else if mlp.spec.activation == OutputActivation::Tanh {
-            next.extend(z.iter().map(|v| v.tanh()));
-        } else {
-            next.extend_from_slice(&z);
-        }
+        next.extend_from_slice(&z);
+        activation.apply_slice(next);
         tape.pre[l] = z;
     }
     &tape.out
@@ -148,16 +65,20 @@ pub fn backward(
     d_input: Option<&mut Vec<f32>>,
 ) {
     let rows = tape.rows;
-    let layers = mlp.layers.len();
+    let layers = mlp.layers().len();
     assert_eq!(tape.pre.len(), layers, "backprop: forward first");
-    assert_eq!(d_out.len(), rows * mlp.spec.output, "backprop: d_out shape");
+    assert_eq!(
+        d_out.len(),
+        rows * mlp.spec().output,
+        "backprop: d_out shape"
+    );
     if let Some(g) = grads.as_deref_mut() {
         g.resize_with(2 * layers, Vec::new);
     }
     // dz of the last layer.
     let mut dz = std::mem::take(&mut tape.grad_a);
     dz.clear();
-    match mlp.spec.activation {
+    match mlp.spec().activation {
         OutputActivation::Tanh => dz.extend(
             d_out
                 .iter()
@@ -169,22 +90,22 @@ pub fn backward(
     let mut dh = std::mem::take(&mut tape.grad_b);
     let mut d_input = d_input;
     for l in (0..layers).rev() {
-        let layer = &mlp.layers[l];
-        let (i, o) = (layer.in_dim, layer.out_dim);
+        let layer = &mlp.layers()[l];
+        let (i, o) = (layer.in_dim(), layer.out_dim());
         if let Some(g) = grads.as_deref_mut() {
             let (gw, rest) = g[2 * l..].split_at_mut(1);
             let gw = &mut gw[0];
             gw.resize(o * i, 0.0);
             // dW (o × i) = dzᵀ (o × rows) · input (rows × i).
             matmul(
-                (o, i, rows),
-                gw,
-                (1, i),
-                false,
+                (o, rows, i),
                 &dz,
-                (o, 1),
+                Strides::transposed(o),
                 &tape.inputs[l],
-                (1, i),
+                Strides::row_major(i),
+                gw,
+                Strides::row_major(i),
+                false,
             );
             let gb = &mut rest[0];
             gb.clear();
@@ -202,14 +123,14 @@ pub fn backward(
         dh.clear();
         dh.resize(rows * i, 0.0);
         matmul(
-            (rows, i, o),
-            &mut dh,
-            (1, i),
-            false,
+            (rows, o, i),
             &dz,
-            (1, o),
-            &layer.weight,
-            (1, i),
+            Strides::row_major(o),
+            layer.weight(),
+            Strides::row_major(i),
+            &mut dh,
+            Strides::row_major(i),
+            false,
         );
         if l == 0 {
             if let Some(d) = d_input.as_deref_mut() {
@@ -320,7 +241,7 @@ mod tests {
 
     #[test]
     #[should_panic(expected = "backprop: input shape")]
-    fn a_short_input_panics_before_gemm() {
+    fn a_short_input_panics_before_the_product() {
         let mlp = net(OutputActivation::Tanh, 3);
         forward(&mlp, &[0.0; 9], 2, &mut Tape::default());
     }

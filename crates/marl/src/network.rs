@@ -32,20 +32,24 @@ fn augmented(weight: &[f32], bias: &[f32], in_dim: usize) -> Vec<f32> {
 impl Network {
     /// Variables initialised from the master weights.
     pub fn from_mlp(mlp: &Mlp) -> Result<Self, MarlError> {
-        let dims: Vec<(usize, usize)> = mlp.layers.iter().map(|l| (l.in_dim, l.out_dim)).collect();
+        let dims: Vec<(usize, usize)> = mlp
+            .layers()
+            .iter()
+            .map(|l| (l.in_dim(), l.out_dim()))
+            .collect();
         let layers = mlp
-            .layers
+            .layers()
             .iter()
             .map(|l| {
                 Var::from_vec(
-                    augmented(&l.weight, &l.bias, l.in_dim),
-                    (l.in_dim + 1, l.out_dim),
+                    augmented(l.weight(), l.bias(), l.in_dim()),
+                    (l.in_dim() + 1, l.out_dim()),
                     &Device::Cpu,
                 )
             })
             .collect::<Result<_, candle_core::Error>>()?;
         Ok(Self {
-            activation: mlp.spec.activation,
+            activation: mlp.spec().activation,
             dims,
             layers,
         })
@@ -53,11 +57,11 @@ impl Network {
 
     /// Overwrites the variables with the master weights (after an optimiser step).
     pub fn load(&self, mlp: &Mlp) -> Result<(), MarlError> {
-        for (var, l) in self.layers.iter().zip(&mlp.layers) {
-            let wb = augmented(&l.weight, &l.bias, l.in_dim);
+        for (var, l) in self.layers.iter().zip(mlp.layers()) {
+            let wb = augmented(l.weight(), l.bias(), l.in_dim());
             var.set(&Tensor::from_vec(
                 wb,
-                (l.in_dim + 1, l.out_dim),
+                (l.in_dim() + 1, l.out_dim()),
                 &Device::Cpu,
             )?)?;
         }

@@ -14,7 +14,7 @@ pub struct Policy {
 impl Policy {
     /// Wraps an actor network (it must end in tanh, as every skill actor does).
     pub fn new(actor: Mlp) -> Result<Self, MarlError> {
-        if actor.spec.activation != OutputActivation::Tanh {
+        if actor.spec().activation != OutputActivation::Tanh {
             return Err(MarlError::Format("an actor must end in tanh".into()));
         }
         Ok(Self { actor })

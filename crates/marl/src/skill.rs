@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::adam::{Adam, AdamConfig};
 use crate::maddpg::{LearnerState, PAPER_LR_ACTOR, PAPER_LR_CRITIC};
-use crate::mlp::{Linear, Mlp, MlpSpec, NetShape, OutputActivation};
+use crate::mlp::{Dense, Mlp, MlpSpec, NetShape, OutputActivation};
 use crate::MarlError;
 
 /// `format` metadata value of a skill file.
@@ -71,19 +71,19 @@ fn named_tensors(prefix: &str, mlp: &Mlp, out: &mut Vec<(String, Vec<usize>, Vec
 fn tensors_like<'a>(
     prefix: &str,
     mlp: &Mlp,
-    mut values: impl Iterator<Item = &'a Vec<f32>>,
+    mut values: impl Iterator<Item = &'a [f32]>,
     out: &mut Vec<(String, Vec<usize>, Vec<u8>)>,
 ) {
-    for (k, l) in mlp.layers.iter().enumerate() {
+    for (k, l) in mlp.layers().iter().enumerate() {
         let (w, b) = (values.next().expect("weight"), values.next().expect("bias"));
         out.push((
             format!("{prefix}.fc{}.weight", k + 1),
-            vec![l.out_dim, l.in_dim],
+            vec![l.out_dim(), l.in_dim()],
             le_bytes(w),
         ));
         out.push((
             format!("{prefix}.fc{}.bias", k + 1),
-            vec![l.out_dim],
+            vec![l.out_dim()],
             le_bytes(b),
         ));
     }
@@ -186,20 +186,24 @@ fn check_no_stray_tensors(st: &SafeTensors<'_>, nets: &[(&str, usize)]) -> Resul
 }
 
 fn read_mlp(st: &SafeTensors<'_>, prefix: &str, spec: MlpSpec) -> Result<Mlp, MarlError> {
-    read_like(st, prefix, spec).map(|values| {
-        let mut values = values.into_iter();
-        let layers = spec
-            .layer_dims()
-            .into_iter()
-            .map(|(in_dim, out_dim)| Linear {
-                in_dim,
-                out_dim,
-                weight: values.next().expect("weight"),
-                bias: values.next().expect("bias"),
-            })
-            .collect();
-        Mlp { spec, layers }
-    })
+    let mut values = read_like(st, prefix, spec)?.into_iter();
+    let layers = spec
+        .layer_dims()
+        .into_iter()
+        .map(|(in_dim, out_dim)| {
+            let (weight, bias) = (values.next(), values.next());
+            weight
+                .zip(bias)
+                .and_then(|(w, b)| Dense::new(in_dim, out_dim, w, b))
+        })
+        .collect::<Option<Vec<Dense>>>();
+    layers
+        .and_then(|layers| Mlp::from_layers(spec, layers))
+        .ok_or_else(|| {
+            format_err(format!(
+                "`{prefix}`: tensors do not form a {spec:?} network"
+            ))
+        })
 }
 
 /// Every tensor under `prefix` shaped like a network of `spec`, in [`Mlp::tensors`] order.
@@ -274,11 +278,11 @@ impl Skill {
             ("act_dim".to_string(), self.act_dim().to_string()),
             (
                 "actor_hidden".to_string(),
-                self.actor.spec.shape.hidden.to_string(),
+                self.actor.spec().shape.hidden.to_string(),
             ),
             (
                 "actor_layers".to_string(),
-                self.actor.spec.shape.layers.to_string(),
+                self.actor.spec().shape.layers.to_string(),
             ),
             ("activation".to_string(), ACTIVATION.to_string()),
             ("family".to_string(), self.meta.family.clone()),
@@ -289,8 +293,14 @@ impl Skill {
         let mut tensors = Vec::new();
         named_tensors("actor", &self.actor, &mut tensors);
         if let Some(critic) = &self.critic {
-            meta.insert("critic_hidden".into(), critic.spec.shape.hidden.to_string());
-            meta.insert("critic_layers".into(), critic.spec.shape.layers.to_string());
+            meta.insert(
+                "critic_hidden".into(),
+                critic.spec().shape.hidden.to_string(),
+            );
+            meta.insert(
+                "critic_layers".into(),
+                critic.spec().shape.layers.to_string(),
+            );
             named_tensors("critic", critic, &mut tensors);
         }
         if let Some(t) = &self.trainer {
@@ -301,8 +311,18 @@ impl Skill {
                 ("critic", &t.critic_opt, &t.target_critic),
             ] {
                 meta.insert(format!("adam_{name}_step"), opt.step.to_string());
-                tensors_like(&format!("adam.{name}.m"), net, opt.m.iter(), &mut tensors);
-                tensors_like(&format!("adam.{name}.v"), net, opt.v.iter(), &mut tensors);
+                tensors_like(
+                    &format!("adam.{name}.m"),
+                    net,
+                    opt.m.iter().map(Vec::as_slice),
+                    &mut tensors,
+                );
+                tensors_like(
+                    &format!("adam.{name}.v"),
+                    net,
+                    opt.v.iter().map(Vec::as_slice),
+                    &mut tensors,
+                );
             }
         }
         let views = tensors
@@ -382,14 +402,14 @@ impl Skill {
                 };
                 Some(TrainerState {
                     target_actor: read_mlp(&st, "target_actor", actor_spec)?,
-                    target_critic: read_mlp(&st, "target_critic", critic.spec)?,
+                    target_critic: read_mlp(&st, "target_critic", *critic.spec())?,
                     actor_opt: read_adam(&st, &meta, "actor", actor_spec, actor_cfg)?,
-                    critic_opt: read_adam(&st, &meta, "critic", critic.spec, critic_cfg)?,
+                    critic_opt: read_adam(&st, &meta, "critic", *critic.spec(), critic_cfg)?,
                 })
             }
             _ => None,
         };
-        let layers = |m: &Mlp| m.layers.len();
+        let layers = |m: &Mlp| m.layers().len();
         let mut nets = vec![("actor", layers(&actor))];
         if let Some(c) = &critic {
             nets.push(("critic", layers(c)));
@@ -518,10 +538,12 @@ mod tests {
     fn rejects_mismatched_shapes_and_metadata() {
         let state = state();
         let mut skill = Skill::from_learner(meta(), &state, false);
-        skill.critic.as_mut().unwrap().layers[0].in_dim = 29;
-        skill.critic.as_mut().unwrap().layers[0]
-            .weight
-            .truncate(16 * 29);
+        let critic = skill.critic.as_mut().unwrap();
+        let spec = MlpSpec {
+            input: 29,
+            ..*critic.spec()
+        };
+        *critic = Mlp::init(spec, &mut ChaCha8Rng::seed_from_u64(1));
         let err = Skill::from_bytes(&skill.to_bytes().unwrap()).unwrap_err();
         assert!(err.to_string().contains("critic maps 29 inputs"), "{err}");
         let views = vec![(

@@ -238,10 +238,10 @@ impl Trainer {
                 skill.act_dim()
             )));
         }
-        config.maddpg.actor = skill.actor.spec.shape;
+        config.maddpg.actor = skill.actor.spec().shape;
         let state = match skill.critic {
             Some(critic) => {
-                config.maddpg.critic = critic.spec.shape;
+                config.maddpg.critic = critic.spec().shape;
                 let mut state = LearnerState::from_networks(skill.actor, critic, &config.maddpg);
                 if let Some(t) = skill.trainer {
                     state.target_actor = t.target_actor;

@@ -52,7 +52,7 @@ fn shipped_adversarial_skill_wins_and_kills_far_more_red_than_an_untrained_team(
     let trained = adversarial(evaluate(&skill.actor, &sim, &short_eval(), None).unwrap());
     assert_eq!(trained.red_model, Some(RedModel::Paper));
     assert!(trained.win_rate >= 0.6, "win rate {}", trained.win_rate);
-    let config = MaddpgConfig::paper(skill.actor.spec.shape);
+    let config = MaddpgConfig::paper(skill.actor.spec().shape);
     let fresh = LearnerState::init(
         skill.obs_dim(),
         2,

@@ -116,7 +116,7 @@ pub struct Mappo {
 }
 
 fn actor_params(actor: &Mlp, log_std: &[f32]) -> Vec<Vec<f32>> {
-    let mut p: Vec<Vec<f32>> = actor.tensors().cloned().collect();
+    let mut p: Vec<Vec<f32>> = actor.tensors().map(<[f32]>::to_vec).collect();
     if !log_std.is_empty() {
         p.push(log_std.to_vec());
     }
@@ -167,7 +167,7 @@ impl Mappo {
             Head::Discrete { .. } => Vec::new(),
         };
         let actor_opt = Adam::new(
-            actor_params(&actor, &log_std).iter(),
+            actor_params(&actor, &log_std).iter().map(Vec::as_slice),
             config.actor_lr,
             config.adam_eps,
         );
@@ -352,7 +352,9 @@ impl Mappo {
                         actor_opt,
                         ..
                     } = self;
-                    let params = actor.tensors_mut().chain((!ls.is_empty()).then_some(ls));
+                    let params = actor
+                        .tensors_mut()
+                        .chain((!ls.is_empty()).then_some(ls.as_mut_slice()));
                     actor_opt.step(params, &g);
                 }
                 actor_net.load(&self.actor)?;
@@ -536,7 +538,7 @@ impl Mappo {
         )?;
         for (net, mlp) in [("actor", &mut fresh.actor), ("critic", &mut fresh.critic)] {
             for (i, t) in mlp.tensors_mut().enumerate() {
-                *t = read(&format!("{net}.{i}"), t.len())?;
+                t.copy_from_slice(&read(&format!("{net}.{i}"), t.len())?);
             }
         }
         fresh.log_std = read("log_std", fresh.log_std.len())?;

@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use crate::mlp::{Linear, Mlp, MlpSpec, LEAKY_SLOPE};
+use crate::mlp::{Dense, Mlp, MlpSpec, LEAKY_SLOPE};
 
 /// Gain of the hidden layers: PyTorch `calculate_gain('leaky_relu', 0.01)` = √(2/(1 + 0.01²)).
 pub fn leaky_relu_gain() -> f64 {
@@ -59,15 +59,12 @@ pub fn orthogonal_mlp(spec: MlpSpec, output_gain: f64, rng: &mut ChaCha8Rng) -> 
             } else {
                 leaky_relu_gain()
             };
-            Linear {
-                in_dim,
-                out_dim,
-                weight: orthogonal(out_dim, in_dim, gain, rng),
-                bias: vec![0.0; out_dim],
-            }
+            let weight = orthogonal(out_dim, in_dim, gain, rng);
+            Dense::new(in_dim, out_dim, weight, vec![0.0; out_dim])
+                .expect("orthogonal() gives out × in values")
         })
         .collect();
-    Mlp { spec, layers }
+    Mlp::from_layers(spec, layers).expect("layer_dims chain input → … → output")
 }
 
 /// Adam (PyTorch semantics, no weight decay) over a fixed list of parameter tensors.
@@ -85,7 +82,7 @@ const BETAS: (f64, f64) = (0.9, 0.999);
 
 impl Adam {
     /// Zero moments shaped like `params`.
-    pub fn new<'a>(params: impl Iterator<Item = &'a Vec<f32>>, lr: f64, eps: f64) -> Self {
+    pub fn new<'a>(params: impl Iterator<Item = &'a [f32]>, lr: f64, eps: f64) -> Self {
         let m: Vec<Vec<f32>> = params.map(|p| vec![0.0; p.len()]).collect();
         Self {
             lr,
@@ -97,7 +94,7 @@ impl Adam {
     }
 
     /// θ ← θ − lr·m̂/(√v̂ + ε), `params` and `grads` in the same order as at construction.
-    pub fn step<'a>(&mut self, params: impl Iterator<Item = &'a mut Vec<f32>>, grads: &[Vec<f32>]) {
+    pub fn step<'a>(&mut self, params: impl Iterator<Item = &'a mut [f32]>, grads: &[Vec<f32>]) {
         self.step += 1;
         let t = self.step as i32;
         let (b1, b2) = BETAS;
@@ -168,10 +165,13 @@ mod tests {
             activation: OutputActivation::Linear,
         };
         let mlp = orthogonal_mlp(spec, 0.01, &mut ChaCha8Rng::seed_from_u64(1));
-        assert!(mlp.layers.iter().all(|l| l.bias.iter().all(|&b| b == 0.0)));
-        let out = mlp.layers.last().unwrap();
+        assert!(mlp
+            .layers()
+            .iter()
+            .all(|l| l.bias().iter().all(|&b| b == 0.0)));
+        let out = mlp.layers().last().unwrap();
         // 3 × 8 output layer: orthogonal rows of norm 0.01.
-        for row in out.weight.chunks(8) {
+        for row in out.weight().chunks(8) {
             let n: f32 = row.iter().map(|w| w * w).sum::<f32>().sqrt();
             assert!((n - 0.01).abs() < 1e-6, "{n}");
         }
@@ -180,8 +180,8 @@ mod tests {
     #[test]
     fn adam_first_step_moves_by_lr() {
         let mut p = vec![vec![1.0f32, -2.0]];
-        let mut adam = Adam::new(p.iter(), 0.1, 1e-5);
-        adam.step(p.iter_mut(), &[vec![4.0, -0.5]]);
+        let mut adam = Adam::new(p.iter().map(Vec::as_slice), 0.1, 1e-5);
+        adam.step(p.iter_mut().map(Vec::as_mut_slice), &[vec![4.0, -0.5]]);
         assert!(
             (p[0][0] - 0.9).abs() < 1e-5 && (p[0][1] + 1.9).abs() < 1e-5,
             "{p:?}"

@@ -1,0 +1,222 @@
+//! The multi-layer perceptron both the graph's encoders and the swarm policies run: dense layers,
+//! one activation after the hidden layers and one after the last, and one forward pass. Batches go
+//! through [`crate::matmul`]; a network built [`Mlp::with_row_kernel`] also keeps its weights
+//! transposed and runs inputs of fewer than [`ROW_KERNEL_MAX_ROWS`] rows through the
+//! register-blocked [`row_product`], the latency-bound case (one query, one robot).
+
+use crate::activation::Activation;
+use crate::dense::{row_product, Dense};
+
+/// Inputs with fewer rows than this take the single-row kernel when the network has one.
+pub const ROW_KERNEL_MAX_ROWS: usize = 4;
+
+/// Reusable activation buffers so a hot forward pass does not allocate.
+#[derive(Debug, Default)]
+pub struct Workspace {
+    ping: Vec<f32>,
+    pong: Vec<f32>,
+}
+
+/// `input → layers → output` with `hidden` after every layer but the last and `output` after it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mlp {
+    layers: Vec<Dense>,
+    hidden: Activation,
+    output: Activation,
+    /// Each layer's `Wᵀ` (`in × out`) for [`row_product`]; dropped whenever weights may change.
+    transposed: Option<Vec<Vec<f32>>>,
+}
+
+impl Mlp {
+    /// A network from its layers; `None` unless there is at least one layer and each layer's input
+    /// width is the previous one's output width.
+    pub fn new(layers: Vec<Dense>, hidden: Activation, output: Activation) -> Option<Mlp> {
+        let chains =
+            !layers.is_empty() && layers.windows(2).all(|w| w[0].out_dim() == w[1].in_dim());
+        chains.then_some(Mlp {
+            layers,
+            hidden,
+            output,
+            transposed: None,
+        })
+    }
+
+    /// The same network, also holding its weights transposed for the single-row kernel (inference
+    /// copies: the cache is dropped by [`Mlp::tensors_mut`]).
+    pub fn with_row_kernel(mut self) -> Mlp {
+        self.transposed = Some(self.layers.iter().map(Dense::transposed_weight).collect());
+        self
+    }
+
+    pub fn layers(&self) -> &[Dense] {
+        &self.layers
+    }
+
+    pub fn hidden(&self) -> Activation {
+        self.hidden
+    }
+
+    pub fn output(&self) -> Activation {
+        self.output
+    }
+
+    pub fn in_dim(&self) -> usize {
+        self.layers[0].in_dim()
+    }
+
+    pub fn out_dim(&self) -> usize {
+        self.layers[self.layers.len() - 1].out_dim()
+    }
+
+    /// Number of scalar parameters.
+    pub fn param_count(&self) -> usize {
+        self.tensors().map(<[f32]>::len).sum()
+    }
+
+    /// Parameter tensors in file order (`fc1.weight`, `fc1.bias`, `fc2.weight`, …).
+    pub fn tensors(&self) -> impl Iterator<Item = &[f32]> {
+        self.layers.iter().flat_map(|l| [l.weight(), l.bias()])
+    }
+
+    /// Mutable parameter tensors in the order of [`Mlp::tensors`]; drops the transposed copies, so
+    /// a network whose weights change runs every batch through the matrix product.
+    pub fn tensors_mut(&mut self) -> impl Iterator<Item = &mut [f32]> {
+        self.transposed = None;
+        self.layers.iter_mut().flat_map(|l| {
+            let (w, b) = l.split_mut();
+            [w, b]
+        })
+    }
+
+    /// Forward pass of `rows` inputs (`rows × in_dim`, row-major) into `out` (`rows × out_dim`);
+    /// panics unless the slices hold exactly that.
+    pub fn forward_into(&self, x: &[f32], rows: usize, ws: &mut Workspace, out: &mut [f32]) {
+        assert_eq!(
+            Some(x.len()),
+            rows.checked_mul(self.in_dim()),
+            "Mlp: input is not rows × in_dim"
+        );
+        assert_eq!(
+            Some(out.len()),
+            rows.checked_mul(self.out_dim()),
+            "Mlp: output is not rows × out_dim"
+        );
+        let last = self.layers.len() - 1;
+        let row_kernel = self
+            .transposed
+            .as_ref()
+            .filter(|_| rows < ROW_KERNEL_MAX_ROWS);
+        let Workspace { ping, pong } = ws;
+        for (i, layer) in self.layers.iter().enumerate() {
+            let src: &[f32] = if i == 0 { x } else { ping };
+            let dst: &mut [f32] = if i == last {
+                out
+            } else {
+                pong.resize(rows * layer.out_dim(), 0.0);
+                pong
+            };
+            match row_kernel {
+                Some(t) => {
+                    for (xr, yr) in src
+                        .chunks_exact(layer.in_dim())
+                        .zip(dst.chunks_exact_mut(layer.out_dim()))
+                    {
+                        yr.copy_from_slice(layer.bias());
+                        row_product(xr, &t[i], yr);
+                    }
+                }
+                None => layer.forward(src, rows, dst),
+            }
+            if i == last {
+                self.output.apply_slice(dst);
+            } else {
+                self.hidden.apply_slice(dst);
+                std::mem::swap(ping, pong);
+            }
+        }
+    }
+
+    /// Allocating form of [`Mlp::forward_into`].
+    pub fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        let mut out = vec![0.0; rows * self.out_dim()];
+        self.forward_into(x, rows, &mut Workspace::default(), &mut out);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn tiny() -> Vec<Dense> {
+        vec![
+            Dense::new(2, 2, vec![1.0, -1.0, 0.5, 2.0], vec![0.0, 0.1]).unwrap(),
+            Dense::new(2, 1, vec![1.0, 1.0], vec![-0.2]).unwrap(),
+        ]
+    }
+
+    #[test]
+    fn layers_that_do_not_chain_cannot_be_built() {
+        assert!(Mlp::new(vec![], Activation::Tanh, Activation::Tanh).is_none());
+        let twice = vec![tiny()[1].clone(), tiny()[1].clone()];
+        assert!(Mlp::new(twice, Activation::Tanh, Activation::Tanh).is_none());
+    }
+
+    #[test]
+    fn forward_matches_a_hand_computed_network() {
+        // x = (1, 0.5): hidden pre = (1·1 − 1·0.5, 0.5·1 + 2·0.5 + 0.1) = (0.5, 1.6)
+        // out = tanh(tanh(0.5) + tanh(1.6) − 0.2)
+        let net = Mlp::new(tiny(), Activation::Tanh, Activation::Tanh).unwrap();
+        let want = (0.5f32.tanh() + 1.6f32.tanh() - 0.2).tanh();
+        assert!((net.forward(&[1.0, 0.5], 1)[0] - want).abs() < 1e-6);
+        // x = (−1, 0): hidden pre = (−1, −0.4) → leaky (−0.01, −0.004); no output activation
+        let leaky = Mlp::new(tiny(), Activation::LeakyRelu, Activation::Identity).unwrap();
+        assert!((leaky.forward(&[-1.0, 0.0], 1)[0] - (-0.01 - 0.004 - 0.2)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_row_kernel_and_the_matrix_product_agree_and_weight_changes_drop_the_kernel() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let layers = vec![
+            Dense::init(9, 32, &mut rng),
+            Dense::init(32, 300, &mut rng),
+            Dense::init(300, 8, &mut rng),
+        ];
+        let plain = Mlp::new(layers, Activation::Tanh, Activation::Tanh).unwrap();
+        let fast = plain.clone().with_row_kernel();
+        let x: Vec<f32> = (0..9 * 6).map(|i| (i as f32 * 0.1).cos()).collect();
+        let batch = plain.forward(&x, 6);
+        assert_eq!(
+            fast.forward(&x, 6),
+            batch,
+            "batches take the matrix product either way"
+        );
+        for r in 0..6 {
+            let single = fast.forward(&x[r * 9..(r + 1) * 9], 1);
+            for k in 0..8 {
+                assert!((batch[r * 8 + k] - single[k]).abs() < 1e-5);
+            }
+        }
+        let mut changed = fast.clone();
+        changed.tensors_mut().next().unwrap()[0] += 1.0;
+        let mut plain_changed = plain.clone();
+        plain_changed.tensors_mut().next().unwrap()[0] += 1.0;
+        assert_eq!(
+            changed.forward(&x[..9], 1),
+            plain_changed.forward(&x[..9], 1)
+        );
+        assert_eq!(
+            plain.param_count(),
+            9 * 32 + 32 + 32 * 300 + 300 + 300 * 8 + 8
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "input is not rows × in_dim")]
+    fn forward_checks_the_input_length() {
+        let net = Mlp::new(tiny(), Activation::Tanh, Activation::Tanh).unwrap();
+        net.forward(&[1.0; 7], 4);
+    }
+}
