@@ -34,6 +34,18 @@ pub const SURVIVORS_SKILL: &str = "floc_d06_fixed";
 /// Its default file, relative to the library directory.
 pub const SURVIVORS_FILE: &str = "hrl/floc_d06_fixed.safetensors";
 
+/// Where the MAPPO low-level skills of Scheme 2 lie, relative to the library directory: one file
+/// per stage skill, named after the library skill it stands in for (docs/hrl.md).
+pub const MAPPO_LOW_LEVEL_DIR: &str = "hrl/mappo";
+
+/// The low level of Scheme 2 (HRL-MAPPO): its own MAPPO skills, or the local-MADDPG skills the skill
+/// graph routes to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum LowLevel {
+    Mappo,
+    Maddpg,
+}
+
 /// The paper's Table III cells this project could read (percent): the range's two ends.
 pub fn paper_cell(dim: usize, case: Case) -> Option<f64> {
     match (dim, case) {
@@ -84,6 +96,11 @@ pub struct RhoSuccArgs {
     /// The stage-3 (d_ref 0.6) skill for MAPPO (default `<library>/hrl/floc_d06_fixed.safetensors`).
     #[arg(long)]
     pub survivors_skill: Option<PathBuf>,
+    /// Scheme 2's low-level skills: `mappo` (its own, `<library>/hrl/mappo/`, trained with
+    /// `skill train --algo mappo`, docs/hrl.md) or `maddpg` (the local-MADDPG skills the skill
+    /// graph uses). The skill graph always acts with the library's skills.
+    #[arg(long, value_enum, default_value = "mappo")]
+    pub low_level: LowLevel,
     /// Output directory (default `<data>/experiments/rho-succ`); trained policies are kept there
     /// and reused unless --retrain.
     #[arg(long)]
@@ -180,7 +197,31 @@ pub fn load_policies(
     Ok(policies)
 }
 
-/// The baseline's three low-level skills (local-MADDPG ones; docs/hrl.md).
+/// `policies` with each stage skill that has a file in `dir` (`<name>.safetensors`) replaced by it:
+/// Scheme 2's own MAPPO low level; every stage skill must have one.
+pub fn with_low_level(
+    policies: &HashMap<String, Policy>,
+    dir: &Path,
+    stages: &StageSkills,
+) -> anyhow::Result<HashMap<String, Policy>> {
+    let mut out = policies.clone();
+    for name in [&stages.flocking, &stages.fight, &stages.survivors] {
+        let path = dir.join(format!("{name}.safetensors"));
+        let bytes = std::fs::read(&path).map_err(|e| {
+            InputError::new(format!(
+                "--low-level mappo: cannot read {}: {e} (docs/hrl.md trains it)",
+                path.display()
+            ))
+        })?;
+        let policy = Policy::from_safetensors(&bytes)
+            .map_err(|e| InputError::new(format!("--low-level mappo: {}: {e}", path.display())))?;
+        out.insert(name.clone(), policy);
+    }
+    Ok(out)
+}
+
+/// The stage skills' names (the library's local-MADDPG skills, or Scheme 2's MAPPO skills standing
+/// in for them; docs/hrl.md).
 pub fn stage_skills() -> StageSkills {
     StageSkills {
         flocking: EXPECTED[0][0].to_string(),
@@ -300,6 +341,16 @@ pub fn run(args: RhoSuccArgs) -> anyhow::Result<()> {
             );
         }
     }
+    // Scheme 2 acts with its own low level; the skill graph with the library's skills.
+    let hl_policies = match args.low_level {
+        LowLevel::Mappo => with_low_level(
+            &policies,
+            &args.paths.library.join(MAPPO_LOW_LEVEL_DIR),
+            &stages,
+        )?,
+        LowLevel::Maddpg => policies.clone(),
+    };
+    let low_level = format!("{:?}", args.low_level).to_lowercase();
     let out = args
         .out
         .clone()
@@ -313,7 +364,8 @@ pub fn run(args: RhoSuccArgs) -> anyhow::Result<()> {
     let (seeds, interval, velocity) = (args.seeds, args.interval, args.velocity);
     println!(
         "protocol: decision every {interval} steps; {seeds} test runs per cell (seeds 0..{}); \
-         {} high-level training seeds × {} episodes per dim; stage limits {:?}",
+         {} high-level training seeds × {} episodes per dim; stage limits {:?}; HRL-MAPPO's \
+         low level: {low_level}",
         seeds - 1,
         args.train_seeds,
         spec.config.episodes,
@@ -367,7 +419,10 @@ pub fn run(args: RhoSuccArgs) -> anyhow::Result<()> {
             let path = out.join(format!("high-dim{}-seed{s}.safetensors", dims[i]));
             if !args.retrain {
                 if let Ok((m, meta)) = Mappo::load(&path) {
-                    if meta["available"] == json!(sets[i]) && meta["spec"] == json!(spec) {
+                    if meta["available"] == json!(sets[i])
+                        && meta["spec"] == json!(spec)
+                        && meta["low_level"] == json!(low_level)
+                    {
                         return Ok((m, meta["train_seconds"].as_f64().unwrap_or(0.0), false));
                     }
                 }
@@ -376,12 +431,13 @@ pub fn run(args: RhoSuccArgs) -> anyhow::Result<()> {
                 &spec,
                 &case_cfg(Case::Base),
                 &sets[i],
-                &policies,
+                &hl_policies,
                 s,
                 |_, _, _| {},
             )?;
             let meta = json!({
                 "available": sets[i], "spec": spec, "seed": s, "train_seconds": hl.train_s,
+                "low_level": low_level,
             });
             hl.learner.save(&path, &meta)?;
             let stem = out.join(format!("high-dim{}-seed{s}", dims[i]));
@@ -408,9 +464,14 @@ pub fn run(args: RhoSuccArgs) -> anyhow::Result<()> {
         for ((j, _), (learner, _, _)) in jobs.iter().zip(&trained).filter(|((j, _), _)| *j == i) {
             debug_assert_eq!(*j, i);
             for &case in &cases {
-                let r = runs(&case_cfg(case), seeds, interval, velocity, &policies, |s| {
-                    MappoDecider::new(learner, set, 0.0, s, false)
-                })?;
+                let r = runs(
+                    &case_cfg(case),
+                    seeds,
+                    interval,
+                    velocity,
+                    &hl_policies,
+                    |s| MappoDecider::new(learner, set, 0.0, s, false),
+                )?;
                 per_case.entry(case.name()).or_default().extend(r);
             }
             for (level, acc) in per_noise.iter_mut() {
@@ -420,7 +481,7 @@ pub fn run(args: RhoSuccArgs) -> anyhow::Result<()> {
                     seeds,
                     interval,
                     velocity,
-                    &policies,
+                    &hl_policies,
                     |s| MappoDecider::new(learner, set, l, noise_seed(s, l), false),
                 )?;
                 acc.extend(r);

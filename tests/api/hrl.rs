@@ -4,7 +4,9 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use skillgraph::cli::rho_succ::{graph_success, load_policies, GraphDecider};
+use skillgraph::cli::rho_succ::{
+    graph_success, load_policies, stage_skills, with_low_level, GraphDecider, MAPPO_LOW_LEVEL_DIR,
+};
 use skillgraph::graph::{DecisionKind, GraphModel, Library};
 use skillgraph::marl::hrl::run_protocol;
 use skillgraph::sim::scenario::{ScenarioConfig, Stage};
@@ -97,4 +99,31 @@ fn a_skill_graph_success_needs_exactly_the_expected_set() {
         Select,
         &s(&["adve_6_fixed"])
     ));
+}
+
+#[test]
+fn scheme_2s_mappo_low_level_stands_in_for_the_three_stage_skills_only() {
+    let library = Library::load(&skills_dir()).unwrap();
+    let survivors = skills_dir().join("hrl/floc_d06_fixed.safetensors");
+    let policies = load_policies(&library, &skills_dir(), &survivors).unwrap();
+    let stages = stage_skills();
+    let mappo =
+        with_low_level(&policies, &skills_dir().join(MAPPO_LOW_LEVEL_DIR), &stages).unwrap();
+    assert_eq!(mappo.len(), policies.len(), "no skill added or lost");
+    let stage_names = [&stages.flocking, &stages.fight, &stages.survivors];
+    for (name, policy) in &policies {
+        if stage_names.contains(&name) {
+            assert_ne!(
+                &mappo[name], policy,
+                "{name} is replaced by its MAPPO skill"
+            );
+        } else {
+            assert_eq!(&mappo[name], policy, "{name} stays the library's");
+        }
+    }
+    // The shipped MAPPO fight skill reads the 28-value observation (no health), the library's 32.
+    assert_eq!(mappo[&stages.fight].obs_dim(), 28);
+    assert_eq!(policies[&stages.fight].obs_dim(), 32);
+    let err = with_low_level(&policies, &skills_dir().join("no-such-dir"), &stages).unwrap_err();
+    assert!(err.to_string().contains("--low-level mappo"), "{err}");
 }
