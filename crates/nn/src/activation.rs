@@ -57,11 +57,9 @@ impl Activation {
     pub fn apply_slice(self, xs: &mut [f32]) {
         match self {
             Activation::Tanh => tanh_slice(xs),
-            Activation::LeakyRelu => xs.iter_mut().for_each(|x| {
-                if *x <= 0.0 {
-                    *x *= LEAKY_SLOPE
-                }
-            }),
+            // Branch-free (max(x, slope·x) for slope < 1), so it vectorises and signs that change
+            // at random cost no mispredicted branches.
+            Activation::LeakyRelu => xs.iter_mut().for_each(|x| *x = x.max(LEAKY_SLOPE * *x)),
             Activation::Relu => xs.iter_mut().for_each(|x| *x = x.max(0.0)),
             Activation::Identity => {}
         }
