@@ -2,7 +2,6 @@
 //! generated operator token file, closed reads, and `skillgraph token create`.
 
 use std::os::unix::fs::PermissionsExt;
-use std::process::Command;
 
 use reqwest::{Method, StatusCode};
 use serde_json::json;
@@ -137,11 +136,15 @@ async fn configured_operator_token_is_accepted() {
 #[tokio::test]
 async fn token_create_prints_a_working_token_once() {
     let app = spawn_app().await;
-    let out = Command::new(env!("CARGO_BIN_EXE_skillgraph"))
+    // An async child: the server runs on this test's one runtime thread, and a blocking wait
+    // would freeze it, with a write transaction it had just begun holding the lock the child
+    // needs (PostgreSQL: until the child's 30 s lock timeout).
+    let out = tokio::process::Command::new(env!("CARGO_BIN_EXE_skillgraph"))
         .args(["token", "create", "--role", "worker", "--data-dir"])
         .arg(app.data_dir.path())
         .args(crate::helpers::database_args(app.data_dir.path()))
         .output()
+        .await
         .unwrap();
     assert!(
         out.status.success(),

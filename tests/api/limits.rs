@@ -273,22 +273,24 @@ async fn a_revoked_token_is_refused_on_its_next_request() {
     let cli_id = list["items"].as_array().unwrap().last().unwrap()["id"]
         .as_i64()
         .unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_skillgraph"))
+    let out = tokio::process::Command::new(env!("CARGO_BIN_EXE_skillgraph"))
         .args(["token", "revoke", &cli_id.to_string(), "--data-dir"])
         .arg(app.data_dir.path())
         .args(crate::helpers::database_args(app.data_dir.path()))
         .output()
+        .await
         .unwrap();
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_skillgraph"))
+    let out = tokio::process::Command::new(env!("CARGO_BIN_EXE_skillgraph"))
         .args(["token", "list", "--data-dir"])
         .arg(app.data_dir.path())
         .args(crate::helpers::database_args(app.data_dir.path()))
         .output()
+        .await
         .unwrap();
     let listing = String::from_utf8(out.stdout).unwrap();
     assert!(
