@@ -315,13 +315,18 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     let mut n = 1_000;
     while n <= args.max_skills {
         let big = model.with_synthetic_skills(n, 7);
-        let (p50, p99) = latency(
-            &big,
-            &paper,
-            (args.queries * 1_000 / n).clamp(50, args.queries),
-        );
+        let queries = (args.queries * 1_000 / n).clamp(50, args.queries);
+        let (p50, p99) = latency(&big, &paper, queries);
         println!("query_us_p50_{n} {p50:.1} us");
         println!("query_us_p99_{n} {p99:.1} us");
+        if big.is_screened() {
+            // The baseline in the same run: the full-precision pass over every skill.
+            let full = big.unscreened();
+            let (f50, f99) = latency(&full, &paper, queries);
+            println!("query_us_p50_{n}_full_pass {f50:.1} us");
+            println!("query_us_p99_{n}_full_pass {f99:.1} us");
+            println!("query_screen_speedup_{n} {:.2} ratio", f50 / p50);
+        }
         n *= 10;
     }
     let batch: Vec<Query> = paper.iter().cycle().take(1_000).cloned().collect();

@@ -10,6 +10,7 @@ pub mod quality;
 pub mod query;
 pub mod samples;
 pub mod schema;
+pub mod screen;
 pub mod step;
 pub mod train;
 pub mod transh;

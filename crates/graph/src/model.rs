@@ -13,6 +13,7 @@ use crate::decision::DEFAULT_ALPHA_HIGH;
 use crate::encoder::{Activation, Dense, Encoder};
 use crate::library::{Library, SkillSpec};
 use crate::schema::{Bounds, Schema, TaskLayout};
+use crate::screen::{screened_scores, Keep, Screen, SCREEN_MIN_SKILLS};
 use crate::train::{CurvePoint, RunStats, TrainConfig};
 use crate::transh::{RelationIndex, Tables};
 use crate::GraphError;
@@ -116,6 +117,9 @@ pub struct GraphModel {
     tables: Tables,
     pub(crate) env_index: RelationIndex,
     pub(crate) task_index: RelationIndex,
+    /// Half-precision screens of both relations, for libraries of at least
+    /// [`SCREEN_MIN_SKILLS`] skills (`None` below that or when a row does not fit half precision).
+    screens: Option<(Screen, Screen)>,
 }
 
 fn tensor_names(prefix: &str, layers: usize) -> Vec<(String, String)> {
@@ -172,12 +176,20 @@ impl GraphModel {
     ) -> GraphModel {
         let dim = meta.config.encoder.dim;
         let act = meta.config.encoder.activation;
+        let env_index = RelationIndex::new(dim, &tables.skills, &tables.w_env, &tables.d_env);
+        let task_index = RelationIndex::new(dim, &tables.skills, &tables.w_task, &tables.d_task);
+        let screens = if env_index.len() >= SCREEN_MIN_SKILLS {
+            Screen::new(&env_index).zip(Screen::new(&task_index))
+        } else {
+            None
+        };
         GraphModel {
             layout: meta.schema.task_layout(),
             env_encoder: Encoder::new(env_layers, act),
             task_encoder: Encoder::new(task_layers, act),
-            env_index: RelationIndex::new(dim, &tables.skills, &tables.w_env, &tables.d_env),
-            task_index: RelationIndex::new(dim, &tables.skills, &tables.w_task, &tables.d_task),
+            env_index,
+            task_index,
+            screens,
             tables,
             meta,
         }
@@ -330,7 +342,39 @@ impl GraphModel {
         self.env_index.score_all(h_env, &mut env);
         self.task_index.score_all(h_task, &mut task);
         let total = env.iter().zip(&task).map(|(a, b)| a * b).collect();
-        Scores { env, task, total }
+        Scores {
+            env,
+            task,
+            total,
+            ids: None,
+        }
+    }
+
+    /// Scores for answering a query: those of [`GraphModel::score_encoded`], but for a screened
+    /// library (at least [`SCREEN_MIN_SKILLS`] skills) only of the skills that can enter the
+    /// `keep.top_k` best or score above `keep.floor` (`crate::screen`).
+    pub fn score_encoded_keep(&self, h_env: &[f32], h_task: &[f32], keep: Keep) -> Scores {
+        match &self.screens {
+            Some((env_screen, task_screen)) => {
+                let s = screened_scores(
+                    (&self.env_index, env_screen, h_env),
+                    (&self.task_index, task_screen, h_task),
+                    keep,
+                );
+                Scores {
+                    env: s.env,
+                    task: s.task,
+                    total: s.total,
+                    ids: Some(s.ids),
+                }
+            }
+            None => self.score_encoded(h_env, h_task),
+        }
+    }
+
+    /// Whether queries are answered through the half-precision screen.
+    pub fn is_screened(&self) -> bool {
+        self.screens.is_some()
     }
 
     /// Serialises tensors + metadata into one safetensors buffer.
@@ -471,17 +515,30 @@ impl GraphModel {
         Ok(())
     }
 
-    /// A copy with `n` synthetic skills (random reference-initialised tables, classes cycled from
-    /// this model's skills), for measuring how query cost grows with the library size.
+    /// A library of `n` skills for benchmarks and tests: this model's own skills (trained
+    /// tables, names and specs) followed by `n − own` synthetic ones (`synthetic_<i>`, specs
+    /// cycled from the own ones, tables from the reference initialisation).
     pub fn with_synthetic_skills(&self, n: usize, seed: u64) -> GraphModel {
         use rand::SeedableRng;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let tables = Tables::init(n, self.meta.config.encoder.dim, &mut rng);
+        let own = self.meta.skills.len().min(n);
+        let dim = self.meta.config.encoder.dim;
+        let extra = Tables::init(n - own, dim, &mut rng);
+        let splice = |mine: &[f32], more: Vec<f32>| [&mine[..own * dim], &more[..]].concat();
+        let tables = Tables {
+            skills: splice(&self.tables.skills, extra.skills),
+            w_env: splice(&self.tables.w_env, extra.w_env),
+            d_env: splice(&self.tables.d_env, extra.d_env),
+            w_task: splice(&self.tables.w_task, extra.w_task),
+            d_task: splice(&self.tables.d_task, extra.d_task),
+        };
         let mut meta = self.meta.clone();
         meta.skills = (0..n)
             .map(|i| {
                 let mut s = self.meta.skills[i % self.meta.skills.len()].clone();
-                s.name = format!("synthetic_{i}");
+                if i >= own {
+                    s.name = format!("synthetic_{i}");
+                }
                 s
             })
             .collect();
@@ -489,6 +546,13 @@ impl GraphModel {
         let env = self.env_encoder.layers().to_vec();
         let task = self.task_encoder.layers().to_vec();
         GraphModel::assemble(meta, env, task, tables)
+    }
+
+    /// The same model answering every query with the full-precision pass over all skills (no
+    /// screen): the baseline the screen is measured and tested against.
+    pub fn unscreened(mut self) -> GraphModel {
+        self.screens = None;
+        self
     }
 
     /// The hidden activation the encoders use.
@@ -502,5 +566,8 @@ impl GraphModel {
 pub struct Scores {
     pub env: Vec<f32>,
     pub task: Vec<f32>,
+    /// `None`: entry `i` is skill `i`, every skill scored. `Some(ids)`: entry `i` is skill
+    /// `ids[i]` (ascending), the skills a screened query can rank or blend.
+    pub ids: Option<Vec<usize>>,
     pub total: Vec<f32>,
 }

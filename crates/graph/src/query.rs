@@ -5,8 +5,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::decision::{decide, Decision, DecisionConfig, QueryPoint};
+use crate::library::SkillSpec;
 use crate::model::{GraphModel, Scores};
 use crate::schema::{FeatureInput, Schema};
+use crate::screen::Keep;
 use crate::GraphError;
 
 /// Ranking entries returned when a query does not say `top_k`.
@@ -88,6 +90,16 @@ impl ParsedQuery {
     }
 }
 
+impl ParsedQuery {
+    /// What the answer needs exact: the ranking and every skill that can enter the blend band.
+    pub fn keep(&self) -> Keep {
+        Keep {
+            top_k: self.top_k,
+            floor: self.decision.alpha_low,
+        }
+    }
+}
+
 /// One ranking row.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RankedSkill {
@@ -126,12 +138,26 @@ impl GraphModel {
 
     /// Answers a parsed query.
     pub fn answer(&self, p: &ParsedQuery) -> QueryResult {
-        let scores = self.score_raw(&p.env, p.family, &p.task);
+        let (e, t) = self.encode_inputs(&p.env, p.family, &p.task);
+        let scores = self.score_encoded_keep(
+            &self.env_encoder.forward(&e),
+            &self.task_encoder.forward(&t),
+            p.keep(),
+        );
         self.result(p, &scores)
     }
 
     fn result(&self, p: &ParsedQuery, scores: &Scores) -> QueryResult {
-        let skills = self.skills();
+        let all = self.skills();
+        // The skills the scores are of, in index order (a screened query scores a few).
+        let subset: Vec<SkillSpec>;
+        let skills = match &scores.ids {
+            None => all,
+            Some(ids) => {
+                subset = ids.iter().map(|&j| all[j].clone()).collect();
+                &subset
+            }
+        };
         let ranking = top_indices(&scores.total, p.top_k)
             .into_iter()
             .map(|j| RankedSkill {
@@ -181,9 +207,10 @@ impl GraphModel {
             .par_iter()
             .enumerate()
             .map(|(i, p)| {
-                let scores = self.score_encoded(
+                let scores = self.score_encoded_keep(
                     &h_env[i * dim..(i + 1) * dim],
                     &h_task[i * dim..(i + 1) * dim],
+                    p.keep(),
                 );
                 self.result(p, &scores)
             })

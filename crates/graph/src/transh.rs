@@ -163,6 +163,30 @@ impl RelationIndex {
         self.c.is_empty()
     }
 
+    /// The unit normals `ŵ`, one row of `dim` per skill.
+    pub(crate) fn w_hat(&self) -> &[f32] {
+        &self.w_hat
+    }
+
+    /// The offsets `c = d − s⊥`, one row of `dim` per skill.
+    pub(crate) fn c(&self) -> &[f32] {
+        &self.c
+    }
+
+    /// The score of skill `j` alone, computed exactly as [`RelationIndex::score_all`] does.
+    pub(crate) fn score_one(&self, h: &[f32], j: usize) -> f32 {
+        let rows = j * self.dim..(j + 1) * self.dim;
+        let mut out = [0.0];
+        score_chunk(
+            h,
+            self.dim,
+            &self.w_hat[rows.clone()],
+            &self.c[rows],
+            &mut out,
+        );
+        out[0]
+    }
+
     /// Scores the encoded head `h` against every skill, writing into `out`. Large libraries are
     /// split into chunks scored in parallel (the pass is memory-bound).
     pub fn score_all(&self, h: &[f32], out: &mut [f32]) {
