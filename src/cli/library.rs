@@ -146,7 +146,7 @@ fn plans(lib: &Library, args: &LibraryTrainArgs) -> anyhow::Result<Vec<Plan>> {
         if let Some(episodes) = args.episodes {
             config.episodes = episodes;
         }
-        let probe = library_probe(sim_family);
+        let probe = library_probe(sim_family, sim.boundary);
         let canon = serde_json::to_vec(&json!({ "config": config, "sim": sim, "probe": probe }))?;
         let key = hex::encode(Sha256::digest(canon));
         out.push(Plan {

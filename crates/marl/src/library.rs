@@ -1,7 +1,7 @@
 //! The skill library's training conventions (docs/library.md): the simulator and probe schedule
 //! every library skill is trained with, shared with refine jobs so refined skills compare.
 
-use skillgraph_sim::{Family, SimConfig, Task};
+use skillgraph_sim::{Boundary, Family, SimConfig, Task};
 
 use crate::run::Probe;
 use crate::train::{Imitation, TrainConfig, IMITATION_LR};
@@ -55,13 +55,18 @@ pub fn library_train_config(family: Family) -> TrainConfig {
     config
 }
 
-/// The probe schedule of library training for `family`, keeping the best probed policy.
-pub fn library_probe(family: Family) -> Probe {
+/// The probe schedule of library training for `family` in an arena with `boundary`, keeping the
+/// best probed policy: one that passes the arena's bar on the probe seeds before one that does
+/// not, then the higher score (the return alone can prefer a flock below the order bar).
+pub fn library_probe(family: Family, boundary: Boundary) -> Probe {
     let episodes = match family {
         Family::Flocking => PROBE_EPISODES_FLOCKING,
         Family::Adversarial => PROBE_EPISODES_ADVERSARIAL,
     };
-    Probe::new(PROBE_EVERY, episodes, true)
+    Probe {
+        rank_by_bar: Some(boundary),
+        ..Probe::new(PROBE_EVERY, episodes, true)
+    }
 }
 
 #[cfg(test)]

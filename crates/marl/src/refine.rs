@@ -106,7 +106,7 @@ fn plan(spec: &RefineSpec) -> Result<(SimConfig, TrainConfig, RunOptions), MarlE
         }
         eval
     };
-    let mut probe = library_probe(family);
+    let mut probe = library_probe(family, sim.boundary);
     probe.eval = cap(probe.eval);
     let opts = RunOptions {
         checkpoint: None,

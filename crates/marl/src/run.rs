@@ -1,6 +1,6 @@
 //! One complete skill-training run, shared by the CLI, the library trainer and refine jobs:
 //! rounds until the episode budget, checkpoints, optional probe evaluations (keeping the best
-//! policy by evaluation score), then the skill, its curve and its final evaluation.
+//! policy by its bar and evaluation score), then the skill, its curve and its final evaluation.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -8,6 +8,9 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
+use skillgraph_sim::Boundary;
+
+use crate::bars;
 use crate::curve::Curve;
 use crate::evaluate::{evaluate, EvalConfig, Evaluation};
 use crate::skill::Skill;
@@ -26,6 +29,10 @@ pub struct Probe {
     pub eval: EvalConfig,
     /// Ship the probed policy with the best [`Evaluation::score`] instead of the last one.
     pub keep_best: bool,
+    /// Rank probes by the bars of this arena first (`bars::check`): a probe that passes beats
+    /// one that does not, then the higher score decides. `None`: the score alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rank_by_bar: Option<Boundary>,
 }
 
 impl Probe {
@@ -40,7 +47,31 @@ impl Probe {
             every,
             eval,
             keep_best,
+            rank_by_bar: None,
         }
+    }
+
+    /// How this probe ranks `evaluation`: (passes the bar, score), compared in that order.
+    pub fn rank(&self, evaluation: &Evaluation) -> Rank {
+        Rank {
+            passes: self
+                .rank_by_bar
+                .is_some_and(|b| bars::check(evaluation, b).passed),
+            score: evaluation.score(),
+        }
+    }
+}
+
+/// A probe's standing: a policy that passes its bar first, then the higher score.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rank {
+    pub passes: bool,
+    pub score: f64,
+}
+
+impl Rank {
+    pub fn beats(&self, other: &Rank) -> bool {
+        (self.passes, self.score) > (other.passes, other.score)
     }
 }
 
@@ -113,7 +144,7 @@ pub fn run_while(
     let started = Instant::now();
     let mut curve = Curve::default();
     let mut probes = Vec::new();
-    let mut best: Option<(f64, usize, Skill)> = None;
+    let mut best: Option<(Rank, usize, Skill)> = None;
     let every = trainer.config().checkpoint_every.max(1);
     let crossed = |before: usize, after: usize, step: usize| before / step != after / step;
     // A warm-started policy (behaviour cloning) is a candidate too: probe it before training.
@@ -125,7 +156,7 @@ pub fn run_while(
         });
         if probe.keep_best {
             let meta = training_meta(&trainer, opts, 0.0, 0);
-            best = Some((evaluation.score(), 0, trainer.skill(meta, false)));
+            best = Some((probe.rank(&evaluation), 0, trainer.skill(meta, false)));
         }
     }
     while !trainer.finished() {
@@ -144,10 +175,10 @@ pub fn run_while(
                     episode: done,
                     evaluation,
                 });
-                let score = evaluation.score();
-                if probe.keep_best && best.as_ref().is_none_or(|(s, _, _)| score > *s) {
+                let rank = probe.rank(&evaluation);
+                if probe.keep_best && best.as_ref().is_none_or(|(r, _, _)| rank.beats(r)) {
                     let meta = training_meta(&trainer, opts, started.elapsed().as_secs_f64(), done);
-                    best = Some((score, done, trainer.skill(meta, false)));
+                    best = Some((rank, done, trainer.skill(meta, false)));
                 }
             }
         }
@@ -182,4 +213,41 @@ pub fn run_while(
         episodes: trainer.episodes_done(),
         train_s,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluate::{FlockingEval, MeanStd};
+
+    fn flock(order: f64, reward: f64) -> Evaluation {
+        let m = |mean| MeanStd { mean, std: 0.0 };
+        Evaluation::Flocking(FlockingEval {
+            episodes: 5,
+            steps: 500,
+            window: 100,
+            d_ref: 0.4,
+            distance_error: m(0.08),
+            distance_error_ratio: m(0.2),
+            order: m(order),
+            distance_metric: m(0.3),
+            reward: m(reward),
+        })
+    }
+
+    #[test]
+    fn a_probe_ranked_by_the_bar_prefers_a_passing_policy_over_a_higher_return() {
+        // Fixed arena: order bar 0.75. The higher return misses it, the lower one passes.
+        let (missing, passing) = (flock(0.70, -2.4), flock(0.80, -3.7));
+        let by_bar = Probe {
+            rank_by_bar: Some(Boundary::Fixed),
+            ..Probe::new(100, 5, true)
+        };
+        assert!(by_bar.rank(&passing).beats(&by_bar.rank(&missing)));
+        assert!(!by_bar.rank(&missing).beats(&by_bar.rank(&passing)));
+        // Both passing (or both missing): the return decides.
+        assert!(by_bar.rank(&flock(0.9, -2.0)).beats(&by_bar.rank(&passing)));
+        let by_score = Probe::new(100, 5, true);
+        assert!(by_score.rank(&missing).beats(&by_score.rank(&passing)));
+    }
 }
