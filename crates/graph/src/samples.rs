@@ -84,6 +84,10 @@ pub struct SoftSampling {
     /// Share of the virtual task rows whose point is drawn next to the positive's own sample
     /// ([`LOCAL_SPAN`]) instead of from the step's pool.
     pub local_fraction: f64,
+    /// Smallest margin of a virtual point that lies inside another class (of the same family)
+    /// but not in the skill's own (0: δ as measured). Near a shared edge δ is close to 0, so the
+    /// skill would be fitted to ≈ 1 at a point the other class's skill must win.
+    pub neighbour_margin: f64,
 }
 
 /// A local virtual task point moves every numeric feature of a sample by up to this much
@@ -589,7 +593,15 @@ impl SampleLibrary {
             if virt {
                 // A pool point inside the skill's class has δ = 0: its target is a positive's.
                 let k = rng.random_range(0..venv.len());
-                soft_margin.push(self.env_class_margin(&venv[k], class) as f32);
+                let mut delta = self.env_class_margin(&venv[k], class);
+                if soft.neighbour_margin > 0.0
+                    && delta > 0.0
+                    && (0..self.n_env_classes)
+                        .any(|c| c != class && self.env_class_margin(&venv[k], c) == 0.0)
+                {
+                    delta = delta.max(soft.neighbour_margin);
+                }
+                soft_margin.push(delta as f32);
                 push(Ent::VirtualEnv(k as u32), s, s, Ent::Skill(s));
                 continue;
             }
@@ -616,7 +628,15 @@ impl SampleLibrary {
                     rng.random_range(0..vtask.len())
                 };
                 let (p, fam) = &vtask[k];
-                soft_margin.push(self.task_class_margin(p, *fam, class) as f32);
+                let mut delta = self.task_class_margin(p, *fam, class);
+                if soft.neighbour_margin > 0.0
+                    && delta > 0.0
+                    && (0..self.n_task_classes)
+                        .any(|c| c != class && self.task_class_margin(p, *fam, c) == 0.0)
+                {
+                    delta = delta.max(soft.neighbour_margin);
+                }
+                soft_margin.push(delta as f32);
                 push(Ent::VirtualTask(k as u32), n + s, n + s, Ent::Skill(s));
                 continue;
             }
@@ -769,6 +789,7 @@ mod tests {
                 virtual_fraction: 0.5,
                 margin: SoftMargin::Class,
                 local_fraction: 0.5,
+                neighbour_margin: 0.0,
             },
             &mut ChaCha8Rng::seed_from_u64(1),
         );
@@ -832,6 +853,7 @@ mod tests {
                 virtual_fraction: 0.0,
                 margin: SoftMargin::Sample,
                 local_fraction: 0.0,
+                neighbour_margin: 0.0,
             },
             &mut ChaCha8Rng::seed_from_u64(3),
         );
@@ -873,6 +895,7 @@ mod tests {
                 virtual_fraction: 0.5,
                 margin: SoftMargin::Class,
                 local_fraction: 0.5,
+                neighbour_margin: 0.0,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
@@ -882,6 +905,7 @@ mod tests {
                 virtual_fraction: 0.5,
                 margin: SoftMargin::Class,
                 local_fraction: 0.5,
+                neighbour_margin: 0.0,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
@@ -912,6 +936,7 @@ mod tests {
                 virtual_fraction: 1.0,
                 margin: SoftMargin::Class,
                 local_fraction: 1.0,
+                neighbour_margin: 0.0,
             },
             &mut rng,
         );

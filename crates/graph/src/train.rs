@@ -156,14 +156,35 @@ impl LossPreset {
                 SoftMargin::Sample,
             ),
         };
+        let (local, neighbour) = match self {
+            LossPreset::Calibrated => (
+                CALIBRATED_LOCAL_VIRTUAL_FRACTION,
+                CALIBRATED_NEIGHBOUR_MARGIN,
+            ),
+            // No virtual points: neither setting acts.
+            LossPreset::Reference | LossPreset::Paper => (0.0, 0.0),
+        };
         cfg.loss_weights = weights;
         cfg.virtual_soft_fraction = virtual_fraction;
         cfg.soft_margin = margin;
+        cfg.local_virtual_fraction = local;
+        cfg.neighbour_margin = neighbour;
     }
 }
 
 /// Share of soft samples drawn as virtual points by the `calibrated` preset.
 pub const DEFAULT_VIRTUAL_SOFT_FRACTION: f64 = 1.0;
+/// Share of the `calibrated` preset's virtual task rows drawn next to the positive's own sample
+/// (near its class edges), with [`CALIBRATED_NEIGHBOUR_MARGIN`]; measured on the paper library
+/// over seeds 226–228 (64 in-class points per skill, docs/decisions.md, "The select hinge"):
+/// 0 and no neighbour margin 1 960 / 1 895 / 1 870 of 2 048 in-class points selected, 0.5 with
+/// the margin 2 007 / 1 981 / 2 000, the five paper cases in every run.
+pub const CALIBRATED_LOCAL_VIRTUAL_FRACTION: f64 = 0.5;
+/// Smallest margin of a `calibrated` virtual point lying in another class of its family: the
+/// skill's fitted score there stays ≤ 0.99, below the select target 0.995 of the class's own
+/// skill (δ alone is ≈ 0 next to a shared edge, asking ≈ 1 of the neighbour). With local points
+/// but without it, seed 226 lost a paper case (2 006 in-class points, 4 of 5 cases).
+pub const CALIBRATED_NEIGHBOUR_MARGIN: f64 = 0.01;
 
 /// Everything that defines a training run; stored with the model it produced.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -198,11 +219,14 @@ pub struct TrainConfig {
     /// the reference draws `sample_count` per class once).
     pub resample_every_iteration: bool,
     /// Share of the virtual task soft samples drawn next to the positive's own sample (within
-    /// `samples::LOCAL_SPAN`, so near its class edges) rather than anywhere. Default 0: over
-    /// three seeds 0.3 and 0.6 raised the in-class points selected from 95.0 % to 96.7 % and
-    /// 97.7 % but lost a paper case in 3 and 2 of 15 case runs against 1 of 15
-    /// (docs/decisions.md, "The select hinge").
+    /// `samples::LOCAL_SPAN`, so near its class edges) rather than anywhere (default
+    /// [`CALIBRATED_LOCAL_VIRTUAL_FRACTION`]).
     pub local_virtual_fraction: f64,
+    /// Smallest margin δ of a virtual point inside another class of the family (not in the
+    /// skill's own); 0: δ as measured (default [`CALIBRATED_NEIGHBOUR_MARGIN`]).
+    /// (Models stored before it existed were trained without it: missing reads as 0.)
+    #[serde(default)]
+    pub neighbour_margin: f64,
     pub early_stop: Option<EarlyStop>,
     /// Warm runs: the first this many iterations train only the new skills' embedding and
     /// relation vectors (encoders and the other skills frozen), at `new_skill_learning_rate`
@@ -231,7 +255,8 @@ impl Default for TrainConfig {
             virtual_soft_fraction: DEFAULT_VIRTUAL_SOFT_FRACTION,
             soft_margin: SoftMargin::Class,
             resample_every_iteration: false,
-            local_virtual_fraction: 0.0,
+            local_virtual_fraction: CALIBRATED_LOCAL_VIRTUAL_FRACTION,
+            neighbour_margin: CALIBRATED_NEIGHBOUR_MARGIN,
             early_stop: Some(EarlyStop::default()),
             new_skill_iterations: 0,
             new_skill_learning_rate: DEFAULT_LEARNING_RATE,
@@ -321,6 +346,12 @@ impl TrainConfig {
             return Err(GraphError::input(
                 "local_virtual_fraction",
                 "must be within [0, 1]",
+            ));
+        }
+        if !(0.0..1.0).contains(&self.neighbour_margin) {
+            return Err(GraphError::input(
+                "neighbour_margin",
+                "must be within [0, 1)",
             ));
         }
         if !(0.0..=1.0).contains(&self.virtual_soft_fraction) {
@@ -548,6 +579,7 @@ fn run(
         virtual_fraction: cfg.virtual_soft_fraction,
         margin: cfg.soft_margin,
         local_fraction: cfg.local_virtual_fraction,
+        neighbour_margin: cfg.neighbour_margin,
     };
     let mut curve: Vec<CurvePoint> = Vec::with_capacity(cfg.iterations);
     let mut distinct_total = 0usize;
@@ -912,11 +944,13 @@ pub(crate) mod oracle {
                 virtual_fraction: 0.5,
                 margin: SoftMargin::Class,
                 local_fraction: 0.5,
+                neighbour_margin: 0.0,
             };
             let reference = SoftSampling {
                 virtual_fraction: 0.0,
                 margin: SoftMargin::Sample,
                 local_fraction: 0.0,
+                neighbour_margin: 0.0,
             };
             check(Activation::Tanh, calibrated);
             check(Activation::LeakyRelu, reference);
