@@ -156,35 +156,14 @@ impl LossPreset {
                 SoftMargin::Sample,
             ),
         };
-        let (local, neighbour) = match self {
-            LossPreset::Calibrated => (
-                CALIBRATED_LOCAL_VIRTUAL_FRACTION,
-                CALIBRATED_NEIGHBOUR_MARGIN,
-            ),
-            // No virtual points: neither setting acts.
-            LossPreset::Reference | LossPreset::Paper => (0.0, 0.0),
-        };
         cfg.loss_weights = weights;
         cfg.virtual_soft_fraction = virtual_fraction;
         cfg.soft_margin = margin;
-        cfg.local_virtual_fraction = local;
-        cfg.neighbour_margin = neighbour;
     }
 }
 
 /// Share of soft samples drawn as virtual points by the `calibrated` preset.
 pub const DEFAULT_VIRTUAL_SOFT_FRACTION: f64 = 1.0;
-/// Share of the `calibrated` preset's virtual task rows drawn next to the positive's own sample
-/// (near its class edges), with [`CALIBRATED_NEIGHBOUR_MARGIN`]; measured on the paper library
-/// over seeds 226–228 (64 in-class points per skill, docs/decisions.md, "The select hinge"):
-/// 0 and no neighbour margin 1 960 / 1 895 / 1 870 of 2 048 in-class points selected, 0.5 with
-/// the margin 2 007 / 1 981 / 2 000, the five paper cases in every run.
-pub const CALIBRATED_LOCAL_VIRTUAL_FRACTION: f64 = 0.5;
-/// Smallest margin of a `calibrated` virtual point lying in another class of its family: the
-/// skill's fitted score there stays ≤ 0.99, below the select target 0.995 of the class's own
-/// skill (δ alone is ≈ 0 next to a shared edge, asking ≈ 1 of the neighbour). With local points
-/// but without it, seed 226 lost a paper case (2 006 in-class points, 4 of 5 cases).
-pub const CALIBRATED_NEIGHBOUR_MARGIN: f64 = 0.01;
 
 /// Everything that defines a training run; stored with the model it produced.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -219,12 +198,13 @@ pub struct TrainConfig {
     /// the reference draws `sample_count` per class once).
     pub resample_every_iteration: bool,
     /// Share of the virtual task soft samples drawn next to the positive's own sample (within
-    /// `samples::LOCAL_SPAN`, so near its class edges) rather than anywhere (default
-    /// [`CALIBRATED_LOCAL_VIRTUAL_FRACTION`]).
+    /// `samples::LOCAL_SPAN`, so near its class edges) rather than anywhere. Default 0: more
+    /// in-class points selected, but a narrower blend region between classes (docs/decisions.md,
+    /// "The select hinge").
     pub local_virtual_fraction: f64,
     /// Smallest margin δ of a virtual point inside another class of the family (not in the
-    /// skill's own); 0: δ as measured (default [`CALIBRATED_NEIGHBOUR_MARGIN`]).
-    /// (Models stored before it existed were trained without it: missing reads as 0.)
+    /// skill's own); 0, the default: δ as measured (docs/decisions.md, "The select hinge").
+    /// Models stored before it existed were trained without it: missing reads as 0.
     #[serde(default)]
     pub neighbour_margin: f64,
     pub early_stop: Option<EarlyStop>,
@@ -255,8 +235,8 @@ impl Default for TrainConfig {
             virtual_soft_fraction: DEFAULT_VIRTUAL_SOFT_FRACTION,
             soft_margin: SoftMargin::Class,
             resample_every_iteration: false,
-            local_virtual_fraction: CALIBRATED_LOCAL_VIRTUAL_FRACTION,
-            neighbour_margin: CALIBRATED_NEIGHBOUR_MARGIN,
+            local_virtual_fraction: 0.0,
+            neighbour_margin: 0.0,
             early_stop: Some(EarlyStop::default()),
             new_skill_iterations: 0,
             new_skill_learning_rate: DEFAULT_LEARNING_RATE,
