@@ -15,7 +15,7 @@
 
 use rayon::prelude::*;
 
-use crate::transh::{RelationIndex, LAMBDA};
+use crate::transh::{projected_squared_distance, RelationIndex, LAMBDA};
 
 /// Libraries at least this large are screened (below it the full pass is as fast).
 pub const SCREEN_MIN_SKILLS: usize = 8192;
@@ -121,35 +121,7 @@ impl Screen {
 /// conversion is plain bit arithmetic).
 fn squared_distance(h: &[f32], dim: usize, row: &[u16]) -> f32 {
     let (w, c) = row.split_at(dim);
-    let mut acc = [0.0f32; 8];
-    for (hk, wk) in h.chunks_exact(8).zip(w.chunks_exact(8)) {
-        for k in 0..8 {
-            acc[k] += hk[k] * half_to_f32(wk[k]);
-        }
-    }
-    let a = acc.iter().sum::<f32>()
-        + h.chunks_exact(8)
-            .remainder()
-            .iter()
-            .zip(w.chunks_exact(8).remainder())
-            .map(|(x, y)| x * half_to_f32(*y))
-            .sum::<f32>();
-    let mut sq = [0.0f32; 8];
-    for ((hk, wk), ck) in h
-        .chunks_exact(8)
-        .zip(w.chunks_exact(8))
-        .zip(c.chunks_exact(8))
-    {
-        for k in 0..8 {
-            let v = hk[k] - a * half_to_f32(wk[k]) + half_to_f32(ck[k]);
-            sq[k] += v * v;
-        }
-    }
-    let tail = dim - dim % 8;
-    let rest: f32 = (tail..dim)
-        .map(|k| (h[k] - a * half_to_f32(w[k]) + half_to_f32(c[k])).powi(2))
-        .sum();
-    sq.iter().sum::<f32>() + rest
+    projected_squared_distance(&h[..dim], w, c, half_to_f32)
 }
 
 /// IEEE binary16 → f32 for finite values (normal and subnormal), exactly: the exponent and

@@ -212,34 +212,51 @@ fn score_chunk(h: &[f32], dim: usize, w_hat: &[f32], c: &[f32], out: &mut [f32])
         .zip(c.chunks_exact(dim))
         .zip(out.iter_mut())
     {
-        let mut acc = [0.0f32; 8];
-        for (hk, wk) in h.chunks_exact(8).zip(w.chunks_exact(8)) {
-            for k in 0..8 {
-                acc[k] += hk[k] * wk[k];
-            }
-        }
-        let a = acc.iter().sum::<f32>()
-            + h.chunks_exact(8)
-                .remainder()
-                .iter()
-                .zip(w.chunks_exact(8).remainder())
-                .map(|(x, y)| x * y)
-                .sum::<f32>();
-        let mut sq = [0.0f32; 8];
-        for ((hk, wk), ck) in h
-            .chunks_exact(8)
-            .zip(w.chunks_exact(8))
-            .zip(c.chunks_exact(8))
-        {
-            for k in 0..8 {
-                let v = hk[k] - a * wk[k] + ck[k];
-                sq[k] += v * v;
-            }
-        }
-        let tail = dim - dim % 8;
-        let rest: f32 = (tail..dim).map(|k| (h[k] - a * w[k] + c[k]).powi(2)).sum();
-        *o = (-LAMBDA * (sq.iter().sum::<f32>() + rest).sqrt()).exp();
+        let q = projected_squared_distance(&h[..dim], w, c, |x| x);
+        *o = (-LAMBDA * q.sqrt()).exp();
     }
+}
+
+/// ‖h − (ŵ·h) ŵ + c‖² for one skill whose `ŵ` and `c` rows are stored as `T` and read through
+/// `to_f32` (f32 rows: the identity; the screen's half-precision rows: their conversion), with
+/// eight independent accumulators so the compiler vectorises both passes.
+#[inline(always)]
+pub(crate) fn projected_squared_distance<T: Copy>(
+    h: &[f32],
+    w: &[T],
+    c: &[T],
+    to_f32: impl Fn(T) -> f32,
+) -> f32 {
+    let dim = h.len();
+    let mut acc = [0.0f32; 8];
+    for (hk, wk) in h.chunks_exact(8).zip(w.chunks_exact(8)) {
+        for k in 0..8 {
+            acc[k] += hk[k] * to_f32(wk[k]);
+        }
+    }
+    let a = acc.iter().sum::<f32>()
+        + h.chunks_exact(8)
+            .remainder()
+            .iter()
+            .zip(w.chunks_exact(8).remainder())
+            .map(|(x, y)| x * to_f32(*y))
+            .sum::<f32>();
+    let mut sq = [0.0f32; 8];
+    for ((hk, wk), ck) in h
+        .chunks_exact(8)
+        .zip(w.chunks_exact(8))
+        .zip(c.chunks_exact(8))
+    {
+        for k in 0..8 {
+            let v = hk[k] - a * to_f32(wk[k]) + to_f32(ck[k]);
+            sq[k] += v * v;
+        }
+    }
+    let tail = dim - dim % 8;
+    let rest: f32 = (tail..dim)
+        .map(|k| (h[k] - a * to_f32(w[k]) + to_f32(c[k])).powi(2))
+        .sum();
+    sq.iter().sum::<f32>() + rest
 }
 
 /// Libraries at least this large are scored in parallel chunks of [`PARALLEL_CHUNK`] skills.
