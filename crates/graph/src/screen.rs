@@ -162,6 +162,8 @@ pub struct Screened {
     pub total: Vec<f32>,
 }
 
+/// Screens every skill of both relations for the encoded heads, then scores exactly the skills
+/// that can rank or blend (`keep`); each relation is given as its index, its screen and its head.
 pub fn screened_scores(
     env: (&RelationIndex, &Screen, &[f32]),
     task: (&RelationIndex, &Screen, &[f32]),
