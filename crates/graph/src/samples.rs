@@ -63,6 +63,14 @@ pub struct SampleLibrary {
     n_task_classes: usize,
     skill_env_class: Vec<usize>,
     skill_task_class: Vec<usize>,
+    /// Skills of each env / task class.
+    env_class_skills: Vec<Vec<u32>>,
+    task_class_skills: Vec<Vec<u32>>,
+    /// Per env / task class: the other classes (same family) within [`RIVAL_REACH`] of its box.
+    env_neighbours: Vec<Vec<usize>>,
+    task_neighbours: Vec<Vec<usize>>,
+    /// Share of each class's samples drawn next to one of its faces (see [`draw_sample`]).
+    edge_fraction: f64,
 }
 
 /// How the margin δ of a soft sample from another class is measured.
@@ -88,7 +96,17 @@ pub struct SoftSampling {
     /// but not in the skill's own (0: δ as measured). Near a shared edge δ is close to 0, so the
     /// skill would be fitted to ≈ 1 at a point the other class's skill must win.
     pub neighbour_margin: f64,
+    /// Add a rival row to every positive whose sample lies within [`RIVAL_REACH`] of another
+    /// class (of the family): the positive's sample scored by a skill of the nearest such class.
+    pub rivals: bool,
 }
+
+/// A rival row is added for a positive whose sample lies closer than this margin δ to another
+/// class: beyond it the rival's calibrated score 1 − δ is well below the select hinge's target.
+pub const RIVAL_REACH: f64 = 0.02;
+
+/// Edge samples lie within this fraction of the class width from one face of their class.
+pub const EDGE_BAND: f64 = 0.05;
 
 /// A local virtual task point moves every numeric feature of a sample by up to this much
 /// (normalised units): within and just across its class edges, where one class meets the next.
@@ -122,6 +140,9 @@ pub struct StepBatch {
     /// 1 for soft rows that are virtual points (their δ is the distance to the skill's class and
     /// their score is fitted to 1 − δ), 0 for real samples of other classes (hinge only).
     pub soft_virtual: Vec<f32>,
+    /// Rival rows follow the eight kinds (rows `8 × batch ..`): for each, the positive row whose
+    /// sample it scores with a skill of a nearby other class.
+    pub rival_anchor: Vec<u32>,
 }
 
 impl StepBatch {
@@ -137,6 +158,64 @@ fn draw(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64)) -> f64 {
     } else {
         lo
     }
+}
+
+/// One sample of a class box: uniform, or with probability `edge_fraction` uniform except for one
+/// varying feature drawn within [`EDGE_BAND`] of the class width from its low or high end (no
+/// extra draw when the fraction is 0, so such runs repeat the uniform ones exactly).
+fn draw_sample(rng: &mut ChaCha8Rng, ranges: &[(f64, f64)], edge_fraction: f64) -> Vec<f64> {
+    let mut x: Vec<f64> = ranges.iter().map(|&r| draw(rng, r)).collect();
+    if edge_fraction > 0.0 && rng.random_bool(edge_fraction) {
+        let varying: Vec<usize> = (0..ranges.len())
+            .filter(|&j| ranges[j].1 > ranges[j].0)
+            .collect();
+        if !varying.is_empty() {
+            let j = varying[rng.random_range(0..varying.len())];
+            let (lo, hi) = ranges[j];
+            let inset = rng.random_range(0.0..=EDGE_BAND) * (hi - lo);
+            x[j] = if rng.random_bool(0.5) {
+                lo + inset
+            } else {
+                hi - inset
+            };
+        }
+    }
+    x
+}
+
+/// Distance between two boxes per feature (0 where they overlap).
+fn box_gap(a: &[(f64, f64)], b: &[(f64, f64)]) -> Vec<f64> {
+    a.iter()
+        .zip(b)
+        .map(|(&(alo, ahi), &(blo, bhi))| (blo - ahi).max(alo - bhi).max(0.0))
+        .collect()
+}
+
+/// Classes of each class, other than itself, whose box lies within `reach` of its box by
+/// `margin(gaps)`, among those `related` to it.
+fn neighbours(
+    boxes: &[Vec<(f64, f64)>],
+    related: impl Fn(usize, usize) -> bool,
+    margin: impl Fn(usize, &[f64]) -> f64,
+    reach: f64,
+) -> Vec<Vec<usize>> {
+    (0..boxes.len())
+        .map(|a| {
+            (0..boxes.len())
+                .filter(|&b| b != a && related(a, b))
+                .filter(|&b| margin(a, &box_gap(&boxes[a], &boxes[b])) < reach)
+                .collect()
+        })
+        .collect()
+}
+
+/// Skills of each class.
+fn class_skills(skill_class: &[usize], n_classes: usize) -> Vec<Vec<u32>> {
+    let mut out = vec![Vec::new(); n_classes];
+    for (s, &c) in skill_class.iter().enumerate() {
+        out[c].push(s as u32);
+    }
+    out
 }
 
 /// Two distinct samples for an entity-to-entity negative, drawn from a step's positives (falling
@@ -211,11 +290,13 @@ impl Used {
 }
 
 impl SampleLibrary {
-    /// Draws `sample_count` samples per class uniformly within the class ranges (seeded).
+    /// Draws `sample_count` samples per class within the class ranges (seeded): uniformly, an
+    /// `edge_fraction` of them next to a class face ([`draw_sample`]).
     pub fn build(
         schema: &Schema,
         resolved: &Resolved,
         sample_count: usize,
+        edge_fraction: f64,
         rng: &mut ChaCha8Rng,
     ) -> SampleLibrary {
         let layout: TaskLayout = schema.task_layout();
@@ -227,7 +308,7 @@ impl SampleLibrary {
         let mut env_class = Vec::new();
         for (c, ranges) in resolved.env_classes.iter().enumerate() {
             for _ in 0..sample_count {
-                env_raw.push(ranges.iter().map(|&r| draw(rng, r)).collect::<Vec<f64>>());
+                env_raw.push(draw_sample(rng, ranges, edge_fraction));
                 env_class.push(c);
             }
         }
@@ -239,9 +320,12 @@ impl SampleLibrary {
             for _ in 0..sample_count {
                 let mut row = vec![0.0; n_slots];
                 let mut present = vec![false; n_slots];
-                for (j, &r) in ranges.iter().enumerate() {
+                for (j, x) in draw_sample(rng, ranges, edge_fraction)
+                    .into_iter()
+                    .enumerate()
+                {
                     let slot = layout.family_slots[*fam][j];
-                    row[slot] = draw(rng, r);
+                    row[slot] = x;
                     present[slot] = true;
                 }
                 task_raw.push(row);
@@ -347,7 +431,7 @@ impl SampleLibrary {
         };
         let n_skills = resolved.skills.len();
 
-        SampleLibrary {
+        let mut lib = SampleLibrary {
             env_dim,
             task_dim: layout.input_dim(),
             n_skills,
@@ -381,9 +465,34 @@ impl SampleLibrary {
             family_margin_weight: schema.family_margin_weight,
             env_norm,
             task_norm,
+            env_class_skills: class_skills(&skill_env_class, resolved.env_classes.len()),
+            task_class_skills: class_skills(&skill_task_class, resolved.task_classes.len()),
             skill_env_class,
             skill_task_class,
-        }
+            env_neighbours: Vec::new(),
+            task_neighbours: Vec::new(),
+            edge_fraction,
+        };
+        lib.env_neighbours = neighbours(
+            &lib.env_class_norm,
+            |_, _| true,
+            |_, gaps| weighted_distance(gaps, &vec![0.0; gaps.len()], &lib.env_margin_weights),
+            RIVAL_REACH,
+        );
+        lib.task_neighbours = neighbours(
+            &lib.task_class_norm,
+            |a, b| lib.task_class_family[a] == lib.task_class_family[b],
+            |a, gaps| {
+                let fam = lib.task_class_family[a];
+                let mut p = vec![0.0; lib.slot_weights.len()];
+                for (&slot, &g) in lib.family_slots[fam].iter().zip(gaps) {
+                    p[slot] = g;
+                }
+                lib.task_margin_of(&p, fam, &vec![0.0; p.len()], fam)
+            },
+            RIVAL_REACH,
+        );
+        lib
     }
 
     pub fn n_env(&self) -> usize {
@@ -396,8 +505,8 @@ impl SampleLibrary {
         let n_fam = self.family_slots.len();
         for i in 0..self.n_env() {
             let c = self.env_class[i];
-            for j in 0..self.env_dim {
-                let x = draw(rng, self.env_class_norm[c][j]);
+            let x = draw_sample(rng, &self.env_class_norm[c], self.edge_fraction);
+            for (j, x) in x.into_iter().enumerate() {
                 self.env_norm[i][j] = x;
                 self.env_input[i * self.env_dim + j] = squash(x) as f32;
             }
@@ -405,8 +514,8 @@ impl SampleLibrary {
         for i in 0..self.n_task() {
             let c = self.task_class[i];
             let fam = self.task_family[i];
-            for (j, &slot) in self.family_slots[fam].iter().enumerate() {
-                let x = draw(rng, self.task_class_norm[c][j]);
+            let x = draw_sample(rng, &self.task_class_norm[c], self.edge_fraction);
+            for (&slot, x) in self.family_slots[fam].iter().zip(x) {
                 self.task_norm[i][slot] = x;
                 self.task_input[i * self.task_dim + n_fam + slot] = squash(x) as f32;
             }
@@ -673,6 +782,37 @@ impl SampleLibrary {
             push(Ent::Task(i), n + ws, n + ds, Ent::Task(j));
         }
 
+        // Rival rows: a positive's sample next to another class, scored by that class's skill.
+        let mut rival_anchor = Vec::new();
+        if soft.rivals {
+            for (k, &(e, s)) in env_pos.iter().enumerate() {
+                let p = &self.env_norm[e as usize];
+                let near = nearest(
+                    &self.env_neighbours[self.skill_env_class[s as usize]],
+                    |c| self.env_class_margin(p, c),
+                );
+                if let Some((c, _)) = near {
+                    let skills = &self.env_class_skills[c];
+                    let b = skills[rng.random_range(0..skills.len())];
+                    push(Ent::Env(e), b, b, Ent::Skill(b));
+                    rival_anchor.push(k as u32);
+                }
+            }
+            for (k, &(t, s)) in task_pos.iter().enumerate() {
+                let (p, fam) = (&self.task_norm[t as usize], self.task_family[t as usize]);
+                let near = nearest(
+                    &self.task_neighbours[self.skill_task_class[s as usize]],
+                    |c| self.task_class_margin(p, fam, c),
+                );
+                if let Some((c, _)) = near {
+                    let skills = &self.task_class_skills[c];
+                    let b = skills[rng.random_range(0..skills.len())];
+                    push(Ent::Task(t), n + b, n + b, Ent::Skill(b));
+                    rival_anchor.push((batch + k) as u32);
+                }
+            }
+        }
+
         // Rows of the real samples in first-use order, then the virtual ones.
         let ids: Vec<((u8, u32), (u8, u32))> = ents
             .iter()
@@ -735,8 +875,19 @@ impl SampleLibrary {
             rel_d,
             soft_margin,
             soft_virtual,
+            rival_anchor,
         }
     }
+}
+
+/// The class among `candidates` nearest a sample by `margin`, if one is nearer than
+/// [`RIVAL_REACH`] without containing it (a class that contains the sample may select it too).
+fn nearest(candidates: &[usize], margin: impl Fn(usize) -> f64) -> Option<(usize, f64)> {
+    candidates
+        .iter()
+        .map(|&c| (c, margin(c)))
+        .filter(|&(_, d)| d > 0.0 && d < RIVAL_REACH)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 /// Distance of `x` from the interval `[lo, hi]` (0 inside).
@@ -769,6 +920,7 @@ mod tests {
             &lib.schema,
             &lib.resolve().unwrap(),
             count,
+            0.0,
             &mut ChaCha8Rng::seed_from_u64(7),
         )
     }
@@ -790,6 +942,7 @@ mod tests {
                 margin: SoftMargin::Class,
                 local_fraction: 0.5,
                 neighbour_margin: 0.0,
+                rivals: false,
             },
             &mut ChaCha8Rng::seed_from_u64(1),
         );
@@ -854,6 +1007,7 @@ mod tests {
                 margin: SoftMargin::Sample,
                 local_fraction: 0.0,
                 neighbour_margin: 0.0,
+                rivals: false,
             },
             &mut ChaCha8Rng::seed_from_u64(3),
         );
@@ -896,6 +1050,7 @@ mod tests {
                 margin: SoftMargin::Class,
                 local_fraction: 0.5,
                 neighbour_margin: 0.0,
+                rivals: false,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
@@ -906,6 +1061,7 @@ mod tests {
                 margin: SoftMargin::Class,
                 local_fraction: 0.5,
                 neighbour_margin: 0.0,
+                rivals: false,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
@@ -937,6 +1093,7 @@ mod tests {
                 margin: SoftMargin::Class,
                 local_fraction: 1.0,
                 neighbour_margin: 0.0,
+                rivals: false,
             },
             &mut rng,
         );

@@ -10,7 +10,7 @@ use skillgraph_nn::{matmul, Strides};
 
 use crate::encoder::{Activation, Dense};
 use crate::samples::StepBatch;
-use crate::train::{Losses, SELECT_TARGET};
+use crate::train::{Losses, RIVAL_MARGIN, SELECT_TARGET};
 use crate::transh::{Tables, LAMBDA};
 
 /// Keeps square roots differentiable at zero (as in [`crate::transh::score_rows`]).
@@ -44,6 +44,12 @@ pub struct Params {
 }
 
 impl Params {
+    /// Where the first layer (weights and bias) of each encoder lies in [`Params::data`].
+    pub fn first_layer_ranges(&self) -> [Range<usize>; 2] {
+        let first = |at: &[LayerAt]| at[0].w..at[0].b + at[0].out_dim;
+        [first(&self.env), first(&self.task)]
+    }
+
     /// Where skill `i`'s own parameters lie in [`Params::data`]: its embedding and its env and task
     /// relation vectors `w` and `d`.
     pub fn skill_ranges(&self, i: usize) -> [Range<usize>; 5] {
@@ -264,6 +270,8 @@ pub struct LossSpec {
     pub regular: f32,
     /// Weight of the select hinge on in-class rows (0: off).
     pub select: f32,
+    /// Weight of the rival hinge on the batch's rival rows.
+    pub rival: f32,
     pub orth_epsilon: f32,
 }
 
@@ -478,6 +486,22 @@ pub fn loss_and_grad(
         }
         select /= count as f64;
     }
+    // The rival hinge: ReLU(S_rival − S_anchor + RIVAL_MARGIN)² over the rival rows.
+    let mut rival = 0.0f64;
+    if spec.rival > 0.0 && !b.rival_anchor.is_empty() {
+        let count = b.rival_anchor.len() as f32;
+        for (k, &a) in b.rival_anchor.iter().enumerate() {
+            let (r, a) = (8 * nb + k, a as usize);
+            let over = s[r] - s[a] + RIVAL_MARGIN as f32;
+            if over > 0.0 {
+                rival += (over * over) as f64;
+                let g = spec.rival * 2.0 * over / count;
+                g_s[r] += g;
+                g_s[a] -= g;
+            }
+        }
+        rival /= count as f64;
+    }
 
     // Backward through the scores into entities and relations.
     let n_ent = e_rows + t_rows + n;
@@ -594,6 +618,7 @@ pub fn loss_and_grad(
     let total = spec.ranking as f64 * ranking
         + spec.score as f64 * (score + calibration)
         + spec.select as f64 * select
+        + spec.rival as f64 * rival
         + spec.regular as f64 * (entity + orth);
     Losses {
         total,
@@ -603,6 +628,7 @@ pub fn loss_and_grad(
         select,
         entity,
         orth,
+        rival,
     }
 }
 

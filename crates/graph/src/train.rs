@@ -27,6 +27,10 @@ pub struct LossWeights {
     /// Weight of the select hinge (0 in models stored before it existed).
     #[serde(default)]
     pub select: f64,
+    /// Weight of the rival hinge ReLU(S_rival − S_pos + RIVAL_MARGIN)² (0: no rival rows; 0 in
+    /// models stored before it existed).
+    #[serde(default)]
+    pub rival: f64,
 }
 
 impl Default for LossWeights {
@@ -36,6 +40,7 @@ impl Default for LossWeights {
             score: 1.5,
             regular: 0.5,
             select: 0.0,
+            rival: 0.0,
         }
     }
 }
@@ -57,6 +62,24 @@ pub const SELECT_TARGET: f64 = 0.995;
 /// extreme skill (tests/paper_library.rs), the calibration between classes giving way
 /// (docs/decisions.md, "The select hinge").
 pub const CALIBRATED_SELECT_WEIGHT: f64 = 20.0;
+/// The rival hinge asks a positive's own score to exceed the score of a nearby other class's
+/// skill by this much (docs/decisions.md, "The select hinge").
+pub const RIVAL_MARGIN: f64 = 0.005;
+/// Weight of the rival hinge in the `calibrated` preset (docs/decisions.md, "The select hinge").
+pub const CALIBRATED_RIVAL_WEIGHT: f64 = 5.0;
+/// Share of entity samples drawn next to a class face in the `calibrated` preset: all of them
+/// (one feature within `samples::EDGE_BAND` of a face, the others uniform), so the class edges,
+/// where two classes meet, are as well covered as the interior.
+pub const CALIBRATED_EDGE_SAMPLE_FRACTION: f64 = 1.0;
+/// The encoders' first layers learn at this multiple of the learning rate. Adam moves a weight
+/// by about the learning rate per step, so over a 2 000-step run a first-layer weight changes by
+/// ~2 at 1e-3: too little for a score that turns from one skill to the next within a few percent
+/// of a class width (docs/decisions.md, "The select hinge").
+pub const DEFAULT_FIRST_LAYER_LR_SCALE: f64 = 20.0;
+
+fn one() -> f64 {
+    1.0
+}
 
 /// The stop rule: every `check_every` iterations from `min_iterations` on, the model is measured
 /// on its in-class points ([`crate::quality`]) and training stops once every one is answered
@@ -104,10 +127,11 @@ pub const EARLY_STOP_MARGIN: f64 = 0.005;
 #[serde(rename_all = "snake_case")]
 pub enum LossPreset {
     /// The project's default: the reference's weights, soft samples drawn as virtual points
-    /// between and around the classes and fitted to 1 − δ_class (the `calibration` term).
+    /// between and around the classes and fitted to 1 − δ_class (the `calibration` term), the
+    /// select hinge, entity samples next to the class faces and the rival hinge there.
     Calibrated,
     /// The authors' reference: 1.5·ranking + 1.5·score + 0.5·(entity + orth), soft samples from
-    /// other classes with the hinge ReLU(S_soft − 1 + δ(e, e')).
+    /// other classes with the hinge ReLU(S_soft − 1 + δ(e, e')), samples uniform in the classes.
     Reference,
     /// The paper's loss as written: (S_pos − 1)² + S_neg² + ReLU(S_soft − 1 + δ), no regularisers,
     /// the reference's sampling.
@@ -135,30 +159,34 @@ impl LossPreset {
 
     /// Sets the loss weights and soft sampling of `cfg` to this preset.
     pub fn apply(self, cfg: &mut TrainConfig) {
-        let (weights, virtual_fraction, margin) = match self {
+        let (weights, virtual_fraction, margin, edge) = match self {
             LossPreset::Calibrated => (
                 LossWeights {
                     select: CALIBRATED_SELECT_WEIGHT,
+                    rival: CALIBRATED_RIVAL_WEIGHT,
                     ..LossWeights::default()
                 },
                 DEFAULT_VIRTUAL_SOFT_FRACTION,
                 SoftMargin::Class,
+                CALIBRATED_EDGE_SAMPLE_FRACTION,
             ),
-            LossPreset::Reference => (LossWeights::default(), 0.0, SoftMargin::Sample),
+            LossPreset::Reference => (LossWeights::default(), 0.0, SoftMargin::Sample, 0.0),
             LossPreset::Paper => (
                 LossWeights {
                     ranking: 1.0,
                     score: 1.0,
                     regular: 0.0,
-                    select: 0.0,
+                    ..LossWeights::default()
                 },
                 0.0,
                 SoftMargin::Sample,
+                0.0,
             ),
         };
         cfg.loss_weights = weights;
         cfg.virtual_soft_fraction = virtual_fraction;
         cfg.soft_margin = margin;
+        cfg.edge_sample_fraction = edge;
     }
 }
 
@@ -182,6 +210,10 @@ pub struct TrainConfig {
     pub batch: usize,
     /// AdamW learning rate and weight decay (default 1e-3 and 0.01; ref: 3e-4, PyTorch default 0.01).
     pub learning_rate: f64,
+    /// The first layer of each encoder learns at this multiple of the learning rate (default
+    /// [`DEFAULT_FIRST_LAYER_LR_SCALE`]; models stored before it existed were trained at 1).
+    #[serde(default = "one")]
+    pub first_layer_lr_scale: f64,
     /// The learning rate decays along a half cosine to this fraction of `learning_rate` over
     /// `iterations × steps_per_iteration` steps (1 = constant, the reference).
     pub final_lr_fraction: f64,
@@ -207,6 +239,11 @@ pub struct TrainConfig {
     /// Models stored before it existed were trained without it: missing reads as 0.
     #[serde(default)]
     pub neighbour_margin: f64,
+    /// Share of each class's entity samples drawn next to one of its faces (within
+    /// `samples::EDGE_BAND` of the class width), the rest uniformly; 0: all uniform (the
+    /// reference). Models stored before it existed read as 0.
+    #[serde(default)]
+    pub edge_sample_fraction: f64,
     pub early_stop: Option<EarlyStop>,
     /// Warm runs: the first this many iterations train only the new skills' embedding and
     /// relation vectors (encoders and the other skills frozen), at `new_skill_learning_rate`
@@ -225,10 +262,12 @@ impl Default for TrainConfig {
             steps_per_iteration: 10,
             batch: 256,
             learning_rate: DEFAULT_LEARNING_RATE,
+            first_layer_lr_scale: DEFAULT_FIRST_LAYER_LR_SCALE,
             final_lr_fraction: 0.1,
             weight_decay: 0.01,
             loss_weights: LossWeights {
                 select: CALIBRATED_SELECT_WEIGHT,
+                rival: CALIBRATED_RIVAL_WEIGHT,
                 ..LossWeights::default()
             },
             orth_epsilon: 1e-4,
@@ -237,6 +276,7 @@ impl Default for TrainConfig {
             resample_every_iteration: false,
             local_virtual_fraction: 0.0,
             neighbour_margin: 0.0,
+            edge_sample_fraction: CALIBRATED_EDGE_SAMPLE_FRACTION,
             early_stop: Some(EarlyStop::default()),
             new_skill_iterations: 0,
             new_skill_learning_rate: DEFAULT_LEARNING_RATE,
@@ -334,6 +374,24 @@ impl TrainConfig {
                 "must be within [0, 1)",
             ));
         }
+        if !(self.first_layer_lr_scale.is_finite() && self.first_layer_lr_scale > 0.0) {
+            return Err(GraphError::input(
+                "first_layer_lr_scale",
+                "must be a finite number > 0",
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.edge_sample_fraction) {
+            return Err(GraphError::input(
+                "edge_sample_fraction",
+                "must be within [0, 1]",
+            ));
+        }
+        if !(self.loss_weights.rival.is_finite() && self.loss_weights.rival >= 0.0) {
+            return Err(GraphError::input(
+                "loss_weights.rival",
+                "must be a finite number ≥ 0",
+            ));
+        }
         if !(0.0..=1.0).contains(&self.virtual_soft_fraction) {
             return Err(GraphError::input(
                 "virtual_soft_fraction",
@@ -366,6 +424,9 @@ pub struct Losses {
     pub select: f64,
     pub entity: f64,
     pub orth: f64,
+    /// The rival hinge ReLU(S_rival − S_pos + RIVAL_MARGIN)² (0 when its weight is 0).
+    #[serde(default)]
+    pub rival: f64,
 }
 
 impl Losses {
@@ -375,6 +436,7 @@ impl Losses {
         self.score += k * o.score;
         self.calibration += k * o.calibration;
         self.select += k * o.select;
+        self.rival += k * o.rival;
         self.entity += k * o.entity;
         self.orth += k * o.orth;
     }
@@ -479,7 +541,13 @@ fn run(
     let resolved = library.resolve()?;
     let started = Instant::now();
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-    let mut samples = SampleLibrary::build(&library.schema, &resolved, cfg.sample_count, &mut rng);
+    let mut samples = SampleLibrary::build(
+        &library.schema,
+        &resolved,
+        cfg.sample_count,
+        cfg.edge_sample_fraction,
+        &mut rng,
+    );
     let n = samples.n_skills;
     let dim = cfg.encoder.dim;
     let mut env_layers = init_layers(samples.env_dim, &cfg.encoder, &mut rng);
@@ -534,6 +602,7 @@ fn run(
         score: k.score as f32,
         regular: k.regular as f32,
         select: k.select as f32,
+        rival: k.rival as f32,
         orth_epsilon: cfg.orth_epsilon as f32,
     };
     let env_bounds = Bounds::of(&library.schema.environment);
@@ -560,7 +629,14 @@ fn run(
         margin: cfg.soft_margin,
         local_fraction: cfg.local_virtual_fraction,
         neighbour_margin: cfg.neighbour_margin,
+        rivals: cfg.loss_weights.rival > 0.0,
     };
+    let first_lr = cfg.first_layer_lr_scale as f32;
+    let first = params.first_layer_ranges().to_vec();
+    let rest = vec![
+        first[0].end..first[1].start,
+        first[1].end..params.data.len(),
+    ];
     let mut curve: Vec<CurvePoint> = Vec::with_capacity(cfg.iterations);
     let mut distinct_total = 0usize;
     let mut steps = 0usize;
@@ -600,6 +676,12 @@ fn run(
             }
             if new_only {
                 opt.step_ranges(&mut params.data, &ws.grads, &new_skill_params);
+            } else if first_lr != 1.0 {
+                let lr = opt.lr;
+                opt.lr = lr * first_lr;
+                opt.step_ranges(&mut params.data, &ws.grads, &first);
+                opt.lr = lr;
+                opt.step_ranges(&mut params.data, &ws.grads, &rest);
             } else {
                 opt.step(&mut params.data, &ws.grads);
             }
@@ -657,14 +739,24 @@ impl RunStats {
     }
 }
 
-/// Writes the loss curve as CSV (`iteration,total,ranking,score,calibration,select,entity,orth`).
+/// Writes the loss curve as CSV
+/// (`iteration,total,ranking,score,calibration,select,entity,orth,rival`).
 pub fn curve_csv(curve: &[CurvePoint]) -> String {
-    let mut s = String::from("iteration,total,ranking,score,calibration,select,entity,orth\n");
+    let mut s =
+        String::from("iteration,total,ranking,score,calibration,select,entity,orth,rival\n");
     for c in curve {
         let l = &c.losses;
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{}\n",
-            c.iteration, l.total, l.ranking, l.score, l.calibration, l.select, l.entity, l.orth
+            "{},{},{},{},{},{},{},{},{}\n",
+            c.iteration,
+            l.total,
+            l.ranking,
+            l.score,
+            l.calibration,
+            l.select,
+            l.entity,
+            l.orth,
+            l.rival
         ));
     }
     s
@@ -681,13 +773,14 @@ pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), Gr
     };
     let (total, ranking, score) = (pick(|l| l.total), pick(|l| l.ranking), pick(|l| l.score));
     let (calibration, entity) = (pick(|l| l.calibration), pick(|l| l.entity));
-    let select = pick(|l| l.select);
+    let (select, rival) = (pick(|l| l.select), pick(|l| l.rival));
     let named = [
         ("total", &total),
         ("ranking", &ranking),
         ("score", &score),
         ("calibration", &calibration),
         ("select", &select),
+        ("rival", &rival),
         ("entity", &entity),
     ];
     let series: Vec<Series> = named
@@ -778,6 +871,18 @@ pub(crate) mod oracle {
         let in_class = Tensor::from_slice(&in_class, 2 * n, dev)?;
         let short = |x: &Tensor| (super::SELECT_TARGET - x)?.relu()?.sqr();
         let select = ((short(&pos)?.sum_all()? + (short(&soft)? * &in_class)?.sum_all()?)? / n_in)?;
+        // The rival hinge: each rival row against the positive row it names.
+        let rival = if b.rival_anchor.is_empty() {
+            Tensor::zeros((), candle_core::DType::F32, dev)?
+        } else {
+            let m = b.rival_anchor.len();
+            let rivals = s.narrow(0, 8 * n, m)?;
+            let anchors = s.index_select(&idx(&b.rival_anchor)?, 0)?;
+            ((rivals - anchors)? + super::RIVAL_MARGIN)?
+                .relu()?
+                .sqr()?
+                .mean_all()?
+        };
         let ent = |x: &Tensor| (row_norms(x)? - 1.0)?.relu()?.mean_all();
         let entity = ((ent(&env_enc)? + ent(&task_enc)?)? + ent(p.skills.as_tensor())?)?;
         let w_hat = w_all.broadcast_div(&row_norms(&w_all)?.unsqueeze(1)?)?;
@@ -787,8 +892,9 @@ pub(crate) mod oracle {
             .relu()?
             .mean_all()?;
         let k = &cfg.loss_weights;
-        let total = ((((&ranking * k.ranking)? + ((&score + &calibration)? * k.score)?)?
+        let total = (((((&ranking * k.ranking)? + ((&score + &calibration)? * k.score)?)?
             + (&select * k.select)?)?
+            + (&rival * k.rival)?)?
             + ((&entity + &orth)? * k.regular)?)?;
         let scalar = |t: &Tensor| t.to_scalar::<f32>().map(f64::from);
         let losses = Losses {
@@ -799,6 +905,7 @@ pub(crate) mod oracle {
             select: scalar(&select)?,
             entity: scalar(&entity)?,
             orth: scalar(&orth)?,
+            rival: scalar(&rival)?,
         };
         Ok((total, losses))
     }
@@ -817,10 +924,11 @@ pub(crate) mod oracle {
         use crate::train::TrainConfig;
         use crate::transh::Tables;
 
+        /// `soft.rivals` also turns the rival hinge on (weight 5, half the samples at a face).
         fn check(activation: Activation, soft: SoftSampling) {
             let lib = shipped();
             let resolved = lib.resolve().unwrap();
-            let cfg = TrainConfig {
+            let mut cfg = TrainConfig {
                 encoder: EncoderConfig {
                     hidden: vec![24, 24],
                     dim: 16,
@@ -828,8 +936,14 @@ pub(crate) mod oracle {
                 },
                 ..TrainConfig::default()
             };
+            let edge = if soft.rivals {
+                cfg.loss_weights.rival = 5.0;
+                0.5
+            } else {
+                0.0
+            };
             let mut rng = ChaCha8Rng::seed_from_u64(3);
-            let samples = SampleLibrary::build(&lib.schema, &resolved, 6, &mut rng);
+            let samples = SampleLibrary::build(&lib.schema, &resolved, 6, edge, &mut rng);
             let env = init_layers(samples.env_dim, &cfg.encoder, &mut rng);
             let task = init_layers(samples.task_dim, &cfg.encoder, &mut rng);
             let tables = Tables::init(samples.n_skills, 16, &mut rng);
@@ -843,6 +957,7 @@ pub(crate) mod oracle {
                 score: k.score as f32,
                 regular: k.regular as f32,
                 select: k.select as f32,
+                rival: k.rival as f32,
                 orth_epsilon: cfg.orth_epsilon as f32,
             };
             let got = loss_and_grad(
@@ -877,6 +992,7 @@ pub(crate) mod oracle {
                 ("select", got.select, want.select),
                 ("entity", got.entity, want.entity),
                 ("orth", got.orth, want.orth),
+                ("rival", got.rival, want.rival),
             ] {
                 assert!(
                     (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
@@ -887,6 +1003,7 @@ pub(crate) mod oracle {
                 want.entity > 0.0 && want.orth > 0.0 && want.select > 0.0,
                 "every term is active: {want:?}"
             );
+            assert_eq!(soft.rivals, want.rival > 0.0, "{want:?}");
             let grads = total.backward().unwrap();
             let mut flat = Vec::new();
             for (w, b) in oracle.env.layers.iter().chain(&oracle.task.layers) {
@@ -925,16 +1042,25 @@ pub(crate) mod oracle {
                 margin: SoftMargin::Class,
                 local_fraction: 0.5,
                 neighbour_margin: 0.0,
+                rivals: false,
             };
             let reference = SoftSampling {
                 virtual_fraction: 0.0,
                 margin: SoftMargin::Sample,
                 local_fraction: 0.0,
                 neighbour_margin: 0.0,
+                rivals: false,
             };
             check(Activation::Tanh, calibrated);
             check(Activation::LeakyRelu, reference);
             check(Activation::Relu, calibrated);
+            check(
+                Activation::Tanh,
+                SoftSampling {
+                    rivals: true,
+                    ..calibrated
+                },
+            );
         }
     }
 }

@@ -51,12 +51,12 @@ fn losses_decrease_during_training() {
 
 /// Random points inside every skill's classes (64 per skill: the centre, two points 2 % inside
 /// each class edge per varying feature, the rest uniform; a seed other than the model's own
-/// quality points) must be answered `select` with that skill. Measured: 1 941 of 2 048 (94.8 %);
-/// every miss scores its own skill at ≥ 0.935 (just under α_high) and within 0.014 of the best,
-/// and lies within 0.2 of an r_perc edge of its class, where the neighbouring class begins
+/// quality points) must be answered `select` with that skill. Measured: 2 022 of 2 048 (98.7 %);
+/// every miss lies within 5 % of a class width from an r_perc edge its class shares with the
+/// next class, where the two skills score within 0.01 of each other at ≥ 0.94
 /// (docs/decisions.md, "The select hinge"). The bars pin that level.
 #[test]
-fn random_in_class_points_select_their_skill_except_next_to_an_r_perc_edge() {
+fn random_in_class_points_select_their_skill_except_next_to_a_shared_r_perc_edge() {
     use skillgraph_graph::quality::in_class_points;
     let model = trained();
     let points = in_class_points(model.skills(), 64, 7);
@@ -71,12 +71,22 @@ fn random_in_class_points_select_their_skill_except_next_to_an_r_perc_edge() {
             continue;
         }
         let s = &model.skills()[p.skill];
-        // r_perc is task feature 3 of both families
+        // r_perc is task feature 3 of both families; flocking classes share r_perc edges
         let (lo, hi) = s.task_ranges[3];
-        let edge = (p.task[3] - lo).min(hi - p.task[3]);
+        let (below, above) = (p.task[3] - lo, hi - p.task[3]);
+        let shared = |edge: f64| {
+            model.skills().iter().any(|o| {
+                o.family == s.family
+                    && o.task_ranges[2] == s.task_ranges[2]
+                    && (o.task_ranges[3].0 == edge || o.task_ranges[3].1 == edge)
+                    && o.task_ranges[3] != s.task_ranges[3]
+            })
+        };
+        let near_shared =
+            (below < 0.05 * (hi - lo) && shared(lo)) || (above < 0.05 * (hi - lo) && shared(hi));
         let own = r.total[p.skill];
         assert!(
-            own >= 0.93 && r.total[best] - own < 0.02 && edge < 0.2,
+            own >= 0.94 && r.total[best] - own < 0.015 && near_shared,
             "{} at env {:?} task {:?}: own {own:.4}, best {} {:.4}",
             s.name,
             p.env,
@@ -87,7 +97,7 @@ fn random_in_class_points_select_their_skill_except_next_to_an_r_perc_edge() {
     }
     eprintln!("in-class points selected: {selected} of {}", points.len());
     assert!(
-        selected as f64 >= 0.93 * points.len() as f64,
+        selected as f64 >= 0.98 * points.len() as f64,
         "{selected} of {} selected",
         points.len()
     );

@@ -2,7 +2,10 @@
 
 use skillgraph_graph::encoder::{Activation, EncoderConfig};
 use skillgraph_graph::samples::SoftMargin;
-use skillgraph_graph::train::{train, LossPreset, LossWeights, CALIBRATED_SELECT_WEIGHT};
+use skillgraph_graph::train::{
+    train, LossPreset, LossWeights, CALIBRATED_EDGE_SAMPLE_FRACTION, CALIBRATED_RIVAL_WEIGHT,
+    CALIBRATED_SELECT_WEIGHT,
+};
 use skillgraph_graph::{Library, TrainConfig};
 
 fn library() -> Library {
@@ -27,7 +30,8 @@ fn presets_set_their_loss_and_are_recognised() {
             ranking: 1.0,
             score: 1.0,
             regular: 0.0,
-            select: 0.0
+            select: 0.0,
+            rival: 0.0,
         }
     );
     assert_eq!(
@@ -41,10 +45,20 @@ fn presets_set_their_loss_and_are_recognised() {
         calibrated.loss_weights,
         LossWeights {
             select: CALIBRATED_SELECT_WEIGHT,
+            rival: CALIBRATED_RIVAL_WEIGHT,
             ..LossWeights::default()
         }
     );
     assert_eq!(reference.virtual_soft_fraction, 0.0);
+    // only the calibrated preset draws its samples next to the class faces
+    assert_eq!(
+        calibrated.edge_sample_fraction,
+        CALIBRATED_EDGE_SAMPLE_FRACTION
+    );
+    assert_eq!(
+        (reference.edge_sample_fraction, paper.edge_sample_fraction),
+        (0.0, 0.0)
+    );
     let mut custom = TrainConfig::default();
     custom.virtual_soft_fraction = 0.3;
     assert_eq!(custom.loss_preset(), None);
@@ -72,13 +86,17 @@ fn the_hinge_acts_under_the_reference_and_paper_presets_and_calibration_under_th
         let calibration: f64 = curve.iter().map(|c| c.losses.calibration).sum();
         let regular: f64 = curve.iter().map(|c| c.losses.entity + c.losses.orth).sum();
         let select: f64 = curve.iter().map(|c| c.losses.select).sum();
+        let rival: f64 = curve.iter().map(|c| c.losses.rival).sum();
         match p {
             LossPreset::Calibrated => {
-                assert!(calibration > 0.0 && select > 0.0, "{p:?}: {curve:?}");
+                assert!(
+                    calibration > 0.0 && select > 0.0 && rival > 0.0,
+                    "{p:?}: {curve:?}"
+                );
             }
             LossPreset::Reference | LossPreset::Paper => {
                 assert!(
-                    ranking > 0.0 && calibration == 0.0 && select == 0.0,
+                    ranking > 0.0 && calibration == 0.0 && select == 0.0 && rival == 0.0,
                     "{p:?}: {curve:?}"
                 );
             }
