@@ -105,6 +105,10 @@ pub struct SoftSampling {
 /// class: beyond it the rival's calibrated score 1 − δ is well below the select hinge's target.
 pub const RIVAL_REACH: f64 = 0.02;
 
+/// A rival row looks for the nearest class among at most this many of the positive's class
+/// neighbours (drawn at random when it has more), so a step's cost stays linear in the batch.
+pub const MAX_RIVAL_CANDIDATES: usize = 16;
+
 /// Edge samples lie within this fraction of the class width from one face of their class.
 pub const EDGE_BAND: f64 = 0.05;
 
@@ -183,27 +187,37 @@ fn draw_sample(rng: &mut ChaCha8Rng, ranges: &[(f64, f64)], edge_fraction: f64) 
     x
 }
 
-/// Distance between two boxes per feature (0 where they overlap).
-fn box_gap(a: &[(f64, f64)], b: &[(f64, f64)]) -> Vec<f64> {
-    a.iter()
-        .zip(b)
-        .map(|(&(alo, ahi), &(blo, bhi))| (blo - ahi).max(alo - bhi).max(0.0))
-        .collect()
-}
-
-/// Classes of each class, other than itself, whose box lies within `reach` of its box by
-/// `margin(gaps)`, among those `related` to it.
-fn neighbours(
+/// Classes of each class, other than itself and among those `related` to it, whose box lies
+/// within a margin `reach` of its box: Σ k_j·gap_j / (extra + Σ k_j) over the features, gap_j the
+/// distance between the two boxes in feature j, `(k, extra)` the class's margin weights. Quadratic
+/// in the classes, once per training run (≈ 10 flops per pair of classes and feature).
+fn neighbours<'a>(
     boxes: &[Vec<(f64, f64)>],
     related: impl Fn(usize, usize) -> bool,
-    margin: impl Fn(usize, &[f64]) -> f64,
+    weights: impl Fn(usize) -> (&'a [f64], f64),
     reach: f64,
 ) -> Vec<Vec<usize>> {
     (0..boxes.len())
         .map(|a| {
+            let (k, extra) = weights(a);
+            let den = extra + k.iter().sum::<f64>();
+            if den <= 0.0 {
+                // every margin is 0: no class is nearer than another, so there is no rival
+                return Vec::new();
+            }
             (0..boxes.len())
                 .filter(|&b| b != a && related(a, b))
-                .filter(|&b| margin(a, &box_gap(&boxes[a], &boxes[b])) < reach)
+                .filter(|&b| {
+                    let num: f64 = boxes[a]
+                        .iter()
+                        .zip(&boxes[b])
+                        .zip(k)
+                        .map(|((&(alo, ahi), &(blo, bhi)), w)| {
+                            w * (blo - ahi).max(alo - bhi).max(0.0)
+                        })
+                        .sum();
+                    num / den < reach
+                })
                 .collect()
         })
         .collect()
@@ -473,22 +487,28 @@ impl SampleLibrary {
             task_neighbours: Vec::new(),
             edge_fraction,
         };
+        let family_weights: Vec<Vec<f64>> = (0..n_fam)
+            .map(|f| {
+                lib.family_slots[f]
+                    .iter()
+                    .map(|&slot| lib.slot_weights[slot][f].unwrap_or(0.0))
+                    .collect()
+            })
+            .collect();
         lib.env_neighbours = neighbours(
             &lib.env_class_norm,
             |_, _| true,
-            |_, gaps| weighted_distance(gaps, &vec![0.0; gaps.len()], &lib.env_margin_weights),
+            |_| (&lib.env_margin_weights[..], 0.0),
             RIVAL_REACH,
         );
         lib.task_neighbours = neighbours(
             &lib.task_class_norm,
             |a, b| lib.task_class_family[a] == lib.task_class_family[b],
-            |a, gaps| {
-                let fam = lib.task_class_family[a];
-                let mut p = vec![0.0; lib.slot_weights.len()];
-                for (&slot, &g) in lib.family_slots[fam].iter().zip(gaps) {
-                    p[slot] = g;
-                }
-                lib.task_margin_of(&p, fam, &vec![0.0; p.len()], fam)
+            |a| {
+                (
+                    &family_weights[lib.task_class_family[a]][..],
+                    lib.family_margin_weight,
+                )
             },
             RIVAL_REACH,
         );
@@ -787,10 +807,8 @@ impl SampleLibrary {
         if soft.rivals {
             for (k, &(e, s)) in env_pos.iter().enumerate() {
                 let p = &self.env_norm[e as usize];
-                let near = nearest(
-                    &self.env_neighbours[self.skill_env_class[s as usize]],
-                    |c| self.env_class_margin(p, c),
-                );
+                let classes = &self.env_neighbours[self.skill_env_class[s as usize]];
+                let near = nearest(classes, rng, |c| self.env_class_margin(p, c));
                 if let Some((c, _)) = near {
                     let skills = &self.env_class_skills[c];
                     let b = skills[rng.random_range(0..skills.len())];
@@ -800,10 +818,8 @@ impl SampleLibrary {
             }
             for (k, &(t, s)) in task_pos.iter().enumerate() {
                 let (p, fam) = (&self.task_norm[t as usize], self.task_family[t as usize]);
-                let near = nearest(
-                    &self.task_neighbours[self.skill_task_class[s as usize]],
-                    |c| self.task_class_margin(p, fam, c),
-                );
+                let classes = &self.task_neighbours[self.skill_task_class[s as usize]];
+                let near = nearest(classes, rng, |c| self.task_class_margin(p, fam, c));
                 if let Some((c, _)) = near {
                     let skills = &self.task_class_skills[c];
                     let b = skills[rng.random_range(0..skills.len())];
@@ -881,13 +897,26 @@ impl SampleLibrary {
 }
 
 /// The class among `candidates` nearest a sample by `margin`, if one is nearer than
-/// [`RIVAL_REACH`] without containing it (a class that contains the sample may select it too).
-fn nearest(candidates: &[usize], margin: impl Fn(usize) -> f64) -> Option<(usize, f64)> {
-    candidates
-        .iter()
-        .map(|&c| (c, margin(c)))
-        .filter(|&(_, d)| d > 0.0 && d < RIVAL_REACH)
-        .min_by(|a, b| a.1.total_cmp(&b.1))
+/// [`RIVAL_REACH`] without containing it (a class that contains the sample may select it too);
+/// among [`MAX_RIVAL_CANDIDATES`] random ones when there are more.
+fn nearest(
+    candidates: &[usize],
+    rng: &mut ChaCha8Rng,
+    margin: impl Fn(usize) -> f64,
+) -> Option<(usize, f64)> {
+    let within = |c: usize| Some((c, margin(c))).filter(|&(_, d)| d > 0.0 && d < RIVAL_REACH);
+    let closer = |a: Option<(usize, f64)>, b: Option<(usize, f64)>| match (a, b) {
+        (Some(x), Some(y)) if y.1 < x.1 => Some(y),
+        (None, y) => y,
+        (x, _) => x,
+    };
+    if candidates.len() <= MAX_RIVAL_CANDIDATES {
+        candidates.iter().map(|&c| within(c)).fold(None, closer)
+    } else {
+        (0..MAX_RIVAL_CANDIDATES)
+            .map(|_| within(candidates[rng.random_range(0..candidates.len())]))
+            .fold(None, closer)
+    }
 }
 
 /// Distance of `x` from the interval `[lo, hi]` (0 inside).
@@ -1100,5 +1129,122 @@ mod tests {
         let task_soft = &b.soft_margin[64..];
         assert!(task_soft.iter().all(|&m| m < 0.5), "{task_soft:?}");
         assert!(task_soft.iter().filter(|&&m| m == 0.0).count() > 10);
+    }
+
+    fn face_samples() -> SampleLibrary {
+        let lib = shipped();
+        SampleLibrary::build(
+            &lib.schema,
+            &lib.resolve().unwrap(),
+            50,
+            1.0,
+            &mut ChaCha8Rng::seed_from_u64(7),
+        )
+    }
+
+    #[test]
+    fn face_samples_lie_inside_their_class_with_one_feature_next_to_a_face() {
+        let s = face_samples();
+        let near_face = |x: &[f64], ranges: &[(f64, f64)]| {
+            x.iter().zip(ranges).any(|(&v, &(lo, hi))| {
+                hi > lo && (v - lo).min(hi - v) <= EDGE_BAND * (hi - lo) + 1e-12
+            })
+        };
+        let inside = |x: &[f64], ranges: &[(f64, f64)]| {
+            x.iter()
+                .zip(ranges)
+                .all(|(&v, &(lo, hi))| v >= lo - 1e-12 && v <= hi + 1e-12)
+        };
+        for i in 0..s.n_env() {
+            let box_ = &s.env_class_norm[s.env_class[i]];
+            assert!(inside(&s.env_norm[i], box_) && near_face(&s.env_norm[i], box_));
+        }
+        for i in 0..s.n_task() {
+            let fam = s.task_family[i];
+            let x: Vec<f64> = s.family_slots[fam]
+                .iter()
+                .map(|&slot| s.task_norm[i][slot])
+                .collect();
+            let box_ = &s.task_class_norm[s.task_class[i]];
+            assert!(inside(&x, box_) && near_face(&x, box_), "sample {i}: {x:?}");
+        }
+        // uniform draws (fraction 0) are the reference's: most lie away from every face
+        let uniform = paper_samples(50);
+        let away = (0..uniform.n_task())
+            .filter(|&i| {
+                let fam = uniform.task_family[i];
+                let x: Vec<f64> = uniform.family_slots[fam]
+                    .iter()
+                    .map(|&slot| uniform.task_norm[i][slot])
+                    .collect();
+                !near_face(&x, &uniform.task_class_norm[uniform.task_class[i]])
+            })
+            .count();
+        assert!(away > uniform.n_task() / 4, "{away}");
+    }
+
+    #[test]
+    fn flocking_classes_that_share_an_r_perc_edge_are_neighbours_and_no_others() {
+        // task classes in library order: floc_1..floc_8, adve_1..adve_8; floc_1 [0.35, 0.45] ×
+        // r_perc [1.5, 2.5] touches floc_3 (same d_ref, r_perc [2.5, 3.5]); floc_2 is 0.3 m of
+        // d_ref away (δ = 1 · 0.6 / 4 = 0.15 > RIVAL_REACH)
+        let s = face_samples();
+        let want: Vec<Vec<usize>> = vec![
+            vec![2],
+            vec![3],
+            vec![0, 4],
+            vec![1, 5],
+            vec![2, 6],
+            vec![3, 7],
+            vec![4],
+            vec![5],
+        ];
+        assert_eq!(&s.task_neighbours[..8], &want[..]);
+        assert!(s.task_neighbours[8..].iter().all(Vec::is_empty));
+        assert!(s.env_neighbours.iter().all(Vec::is_empty));
+    }
+
+    #[test]
+    fn rival_rows_score_a_positive_next_to_another_class_with_that_classs_skill() {
+        let s = face_samples();
+        let soft = SoftSampling {
+            virtual_fraction: 1.0,
+            margin: SoftMargin::Class,
+            local_fraction: 0.0,
+            neighbour_margin: 0.0,
+            rivals: true,
+        };
+        let batch = 256;
+        let b = s.step_batch(batch, soft, &mut ChaCha8Rng::seed_from_u64(3));
+        assert!(b.rival_anchor.len() > 20, "{}", b.rival_anchor.len());
+        assert_eq!(b.head.len(), 8 * batch + b.rival_anchor.len());
+        let n = s.n_skills as u32;
+        let task_from = (b.env_used.len() + b.virtual_env) as u32;
+        for (k, &a) in b.rival_anchor.iter().enumerate() {
+            let (r, a) = (8 * batch + k, a as usize);
+            // env positives have no neighbour class in the paper library
+            assert!((batch..2 * batch).contains(&a), "anchor {a}");
+            assert_eq!(
+                b.head[r], b.head[a],
+                "the rival scores the positive's own sample"
+            );
+            let (own, rival) = (b.rel_w[a] - n, b.rel_w[r] - n);
+            let sample = b.task_used[(b.head[a] - task_from) as usize] as usize;
+            let own_class = s.skill_task_class[own as usize];
+            let rival_class = s.skill_task_class[rival as usize];
+            assert_eq!(s.task_class[sample], own_class);
+            assert!(s.task_neighbours[own_class].contains(&rival_class));
+            let d = s.task_class_margin(&s.task_norm[sample], s.task_family[sample], rival_class);
+            assert!(d > 0.0 && d < RIVAL_REACH, "δ {d}");
+        }
+        let none = s.step_batch(
+            batch,
+            SoftSampling {
+                rivals: false,
+                ..soft
+            },
+            &mut ChaCha8Rng::seed_from_u64(3),
+        );
+        assert!(none.rival_anchor.is_empty() && none.head.len() == 8 * batch);
     }
 }
