@@ -273,6 +273,9 @@ pub struct LossSpec {
     /// Weight of the rival hinge on the batch's rival rows.
     pub rival: f32,
     pub orth_epsilon: f32,
+    /// Backpropagate into the encoders (false: their gradients stay 0, for steps that update
+    /// only the skill tables; the backward pass through the encoders is skipped).
+    pub encoder_grads: bool,
 }
 
 /// AdamW (decoupled weight decay), as `candle_nn::AdamW` and PyTorch compute it.
@@ -607,7 +610,7 @@ pub fn loss_and_grad(
     ws.task
         .grad
         .extend_from_slice(&ws.g_ent[e_rows * dim..(e_rows + t_rows) * dim]);
-    {
+    if spec.encoder_grads {
         let (g_env, g_task) = enc_grads.split_at_mut(p.task_start);
         let (env, task) = (&mut ws.env, &mut ws.task);
         rayon::join(

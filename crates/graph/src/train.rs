@@ -297,10 +297,14 @@ impl TrainConfig {
     /// initial learning rate, the rest everything at [`WARM_LEARNING_RATE_FRACTION`] of it (a
     /// warm start continues a finished run; a larger rate shakes the trained skills loose), the
     /// warm bar ([`crate::model::Quality::holds_against`] the starting model) checked after every
-    /// iteration.
+    /// iteration. The first layers learn at the same rate as the rest (`first_layer_lr_scale` 1):
+    /// they hold the sharp turns between neighbouring classes, and at the cold run's 20 × the warm
+    /// run after the benchmark's upload missed its bar in all 60 iterations (98.0 % of in-class
+    /// points against the starting model's 98.3 %); at 1 it met it after 41.
     pub fn warm(&self) -> TrainConfig {
         TrainConfig {
             iterations: self.iterations.min(WARM_MAX_ITERATIONS),
+            first_layer_lr_scale: 1.0,
             new_skill_iterations: WARM_NEW_SKILL_ITERATIONS,
             new_skill_learning_rate: self.learning_rate,
             learning_rate: self.learning_rate * WARM_LEARNING_RATE_FRACTION,
@@ -604,6 +608,7 @@ fn run(
         select: k.select as f32,
         rival: k.rival as f32,
         orth_epsilon: cfg.orth_epsilon as f32,
+        encoder_grads: true,
     };
     let env_bounds = Bounds::of(&library.schema.environment);
     let task_bounds = Bounds::of_tasks(&library.schema, &library.schema.task_layout());
@@ -665,7 +670,10 @@ fn run(
                 &batch,
                 samples.env_dim,
                 samples.task_dim,
-                &spec,
+                &LossSpec {
+                    encoder_grads: !new_only,
+                    ..spec
+                },
                 &mut ws,
             );
             if !l.total.is_finite() {
@@ -959,6 +967,7 @@ pub(crate) mod oracle {
                 select: k.select as f32,
                 rival: k.rival as f32,
                 orth_epsilon: cfg.orth_epsilon as f32,
+                encoder_grads: true,
             };
             let got = loss_and_grad(
                 &hand,
