@@ -352,12 +352,6 @@ impl TrainConfig {
                 "widths must be positive",
             ));
         }
-        if !(self.final_lr_fraction.is_finite() && (0.0..=1.0).contains(&self.final_lr_fraction)) {
-            return Err(GraphError::input(
-                "final_lr_fraction",
-                "must be within [0, 1]",
-            ));
-        }
         if let Some(es) = &self.early_stop {
             if es.check_every == 0 {
                 return Err(GraphError::input(
@@ -366,11 +360,15 @@ impl TrainConfig {
                 ));
             }
         }
-        if !(0.0..=1.0).contains(&self.local_virtual_fraction) {
-            return Err(GraphError::input(
-                "local_virtual_fraction",
-                "must be within [0, 1]",
-            ));
+        for (field, v) in [
+            ("final_lr_fraction", self.final_lr_fraction),
+            ("local_virtual_fraction", self.local_virtual_fraction),
+            ("edge_sample_fraction", self.edge_sample_fraction),
+            ("virtual_soft_fraction", self.virtual_soft_fraction),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(GraphError::input(field, "must be within [0, 1]"));
+            }
         }
         if !(0.0..1.0).contains(&self.neighbour_margin) {
             return Err(GraphError::input(
@@ -384,28 +382,11 @@ impl TrainConfig {
                 "must be a finite number > 0",
             ));
         }
-        if !(0.0..=1.0).contains(&self.edge_sample_fraction) {
-            return Err(GraphError::input(
-                "edge_sample_fraction",
-                "must be within [0, 1]",
-            ));
-        }
-        if !(self.loss_weights.rival.is_finite() && self.loss_weights.rival >= 0.0) {
-            return Err(GraphError::input(
-                "loss_weights.rival",
-                "must be a finite number ≥ 0",
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.virtual_soft_fraction) {
-            return Err(GraphError::input(
-                "virtual_soft_fraction",
-                "must be within [0, 1]",
-            ));
-        }
         for (field, v) in [
             ("learning_rate", self.learning_rate),
             ("new_skill_learning_rate", self.new_skill_learning_rate),
             ("weight_decay", self.weight_decay),
+            ("loss_weights.rival", self.loss_weights.rival),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(GraphError::input(field, "must be a finite number ≥ 0"));
@@ -1071,6 +1052,37 @@ pub(crate) mod oracle {
                 },
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod config_tests {
+    use super::*;
+
+    #[test]
+    fn out_of_domain_settings_are_refused_naming_the_field() {
+        let bad: [(&str, fn(&mut TrainConfig)); 7] = [
+            ("first_layer_lr_scale", |c| c.first_layer_lr_scale = 0.0),
+            ("first_layer_lr_scale", |c| {
+                c.first_layer_lr_scale = f64::NAN
+            }),
+            ("edge_sample_fraction", |c| c.edge_sample_fraction = 1.5),
+            ("edge_sample_fraction", |c| {
+                c.edge_sample_fraction = f64::NAN
+            }),
+            ("loss_weights.rival", |c| c.loss_weights.rival = -1.0),
+            ("loss_weights.rival", |c| {
+                c.loss_weights.rival = f64::INFINITY
+            }),
+            ("final_lr_fraction", |c| c.final_lr_fraction = -0.1),
+        ];
+        for (field, set) in bad {
+            let mut c = TrainConfig::default();
+            set(&mut c);
+            let e = c.validate().unwrap_err();
+            assert_eq!(e.field(), Some(field), "{e}");
+        }
+        assert!(TrainConfig::default().validate().is_ok());
     }
 }
 
