@@ -69,7 +69,7 @@ pub struct Protocol {
     #[arg(long)]
     pub learning_rate: Option<f64>,
     /// The learning rate at the end of the cosine decay, as a fraction of the initial one (default
-    /// 0.1; 1 keeps it constant).
+    /// 0.02; 1 keeps it constant).
     #[arg(long)]
     pub final_lr_fraction: Option<f64>,
     /// Hidden-layer activation of the encoders: tanh (reference), leaky_relu (paper) or relu.

@@ -50,6 +50,10 @@ impl Default for LossWeights {
 pub const DEFAULT_ITERATIONS: usize = 200;
 /// Initial AdamW learning rate (the reference: 3e-4, constant).
 pub const DEFAULT_LEARNING_RATE: f64 = 1e-3;
+/// The cosine decay ends at this fraction of the initial rate. With the face samples and the
+/// rival hinge, 0.02 selected 98.3–99.3 % of in-class points over five seeds, against 97.3–98.7 %
+/// at 0.1, the earlier default (docs/decisions.md, "The select hinge").
+pub const DEFAULT_FINAL_LR_FRACTION: f64 = 0.02;
 
 /// The select hinge pushes the score of every in-class row (positives, virtual points inside
 /// their skill's class) to at least this: a query is selected at S_e·S_t > α_high = 0.95, and
@@ -263,7 +267,7 @@ impl Default for TrainConfig {
             batch: 256,
             learning_rate: DEFAULT_LEARNING_RATE,
             first_layer_lr_scale: DEFAULT_FIRST_LAYER_LR_SCALE,
-            final_lr_fraction: 0.1,
+            final_lr_fraction: DEFAULT_FINAL_LR_FRACTION,
             weight_decay: 0.01,
             loss_weights: LossWeights {
                 select: CALIBRATED_SELECT_WEIGHT,
