@@ -323,6 +323,7 @@ impl Service {
                         from = %m.version(),
                         in_class_selected = warm.quality().in_class_selected,
                         in_class_points = warm.quality().in_class_points,
+                        reference = m.quality().reference_fraction(),
                         "the warm start missed the quality bar; training cold"
                     );
                     train(library, cfg, &mut report)

@@ -26,6 +26,15 @@ pub const SHIPPED_MODEL_FILE: &str = "graph.safetensors";
 /// Safetensors metadata key holding the JSON [`ModelMeta`].
 const META_KEY: &str = "skillgraph_model";
 
+/// How far a warm start's in-class fraction may fall below its starting model's
+/// ([`Quality::holds_against`]). The starting model answered another library: an upload adds a
+/// class, often with faces it shares with old ones and wider normalisation ranges, and a cold run
+/// on the new library does not reach the old fraction either. Measured after the benchmark's
+/// upload (`bench graph`): the starting model 98.8 %, a cold run on the new library 98.0 % (744
+/// of 759 points), the warm run 98.0 % (744). One point is also about the spread of cold runs over
+/// seeds (98.3–99.3 %, docs/decisions.md).
+pub const WARM_QUALITY_TOLERANCE: f64 = 0.01;
+
 /// How well a model fits its own library: each skill queried at its class centre, and at seeded
 /// points all over its classes ([`crate::quality`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -44,12 +53,24 @@ pub struct Quality {
     /// Lowest score over the in-class points of the skill that should be selected.
     #[serde(default)]
     pub min_in_class_score: f64,
+    /// For a warm start: the in-class fraction of the cold run it descends from through one or
+    /// more warm starts, the reference of the warm bar ([`Quality::holds_against`]); `None` for
+    /// a cold run, whose own fraction is the reference.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cold_reference: Option<f64>,
 }
 
 impl Quality {
     /// `in_class_selected / in_class_points` (0 when none were measured).
     pub fn in_class_select_fraction(&self) -> f64 {
         self.in_class_selected as f64 / self.in_class_points.max(1) as f64
+    }
+
+    /// The reference of a warm start from this model: the in-class fraction of the cold run
+    /// behind it (its own when it is one).
+    pub fn reference_fraction(&self) -> f64 {
+        self.cold_reference
+            .unwrap_or_else(|| self.in_class_select_fraction())
     }
 
     /// The stop rule of [`crate::train::EarlyStop`]: every centre first, every in-class point
@@ -63,8 +84,9 @@ impl Quality {
 
     /// The bar of a warm start from a model of quality `before`: the stop rule, or (a starting
     /// model that did not meet it either) every centre first with S ≥ α_high and an in-class
-    /// fraction at least the starting model's, so a warm retrain never answers worse than the
-    /// model it replaces. Without `before` this is the stop rule.
+    /// fraction no more than [`WARM_QUALITY_TOLERANCE`] below the starting model's reference
+    /// ([`Quality::reference_fraction`]: the last cold run's, so a chain of warm starts cannot
+    /// drift further than that). Without `before` this is the stop rule.
     pub fn holds_against(&self, before: Option<&Quality>) -> bool {
         if self.meets_stop_rule() {
             return true;
@@ -72,7 +94,8 @@ impl Quality {
         before.is_some_and(|b| {
             self.all_centres_first
                 && self.min_centre_score >= DEFAULT_ALPHA_HIGH
-                && self.in_class_select_fraction() >= b.in_class_select_fraction()
+                && self.in_class_select_fraction()
+                    >= b.reference_fraction() - WARM_QUALITY_TOLERANCE
         })
     }
 }
@@ -158,6 +181,7 @@ impl GraphModel {
                 in_class_selected: 0,
                 in_class_points: 0,
                 min_in_class_score: 0.0,
+                cold_reference: None,
             },
             curve: parts.curve,
         };
@@ -201,6 +225,11 @@ impl GraphModel {
 
     pub fn version(&self) -> &str {
         &self.meta.version
+    }
+
+    /// Records the reference of a warm start: the cold run behind `from` ([`Quality::cold_reference`]).
+    pub(crate) fn descend_from(&mut self, from: &Quality) {
+        self.meta.quality.cold_reference = Some(from.reference_fraction());
     }
 
     pub fn quality(&self) -> &Quality {
@@ -299,6 +328,7 @@ impl GraphModel {
             in_class_selected: selected,
             in_class_points: points.len(),
             min_in_class_score: min_in_class,
+            cold_reference: None,
         }
     }
 
@@ -570,4 +600,53 @@ pub struct Scores {
     /// `ids[i]` (ascending), the skills a screened query can rank or blend.
     pub ids: Option<Vec<usize>>,
     pub total: Vec<f32>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn quality(selected: usize, min_centre: f64) -> Quality {
+        Quality {
+            centres_first: 32,
+            skills: 32,
+            all_centres_first: true,
+            min_centre_score: min_centre,
+            in_class_selected: selected,
+            in_class_points: 1000,
+            min_in_class_score: 0.9,
+            cold_reference: None,
+        }
+    }
+
+    #[test]
+    fn a_warm_start_may_fall_one_point_below_its_starting_model_and_no_more() {
+        let before = quality(988, 0.98);
+        // 98.8 % before: 97.8 % holds, 97.7 % does not
+        assert!(quality(988, 0.98).holds_against(Some(&before)));
+        assert!(quality(978, 0.98).holds_against(Some(&before)));
+        assert!(!quality(977, 0.98).holds_against(Some(&before)));
+        // every centre must still be first with S ≥ α_high
+        assert!(!quality(990, 0.949).holds_against(Some(&before)));
+        let mut behind = quality(990, 0.98);
+        behind.all_centres_first = false;
+        assert!(!behind.holds_against(Some(&before)));
+        // without a starting model only the stop rule counts
+        assert!(!quality(999, 0.98).holds_against(None));
+        let mut perfect = quality(1000, 0.98);
+        perfect.min_in_class_score = DEFAULT_ALPHA_HIGH + crate::train::EARLY_STOP_MARGIN;
+        assert!(perfect.holds_against(None));
+    }
+
+    #[test]
+    fn a_chain_of_warm_starts_is_held_to_the_cold_run_behind_it() {
+        // a warm model at 97.9 % that descends from a cold run at 98.8 %
+        let mut warm = quality(979, 0.98);
+        warm.cold_reference = Some(0.988);
+        assert_eq!(warm.reference_fraction(), 0.988);
+        assert!(quality(978, 0.98).holds_against(Some(&warm)));
+        // one more point down would hold against the warm model's own 97.9 %, not the reference
+        assert!(!quality(970, 0.98).holds_against(Some(&warm)));
+        assert_eq!(quality(970, 0.98).reference_fraction(), 0.97);
+    }
 }

@@ -303,8 +303,8 @@ impl TrainConfig {
     /// warm bar ([`crate::model::Quality::holds_against`] the starting model) checked after every
     /// iteration. The first layers learn at the same rate as the rest (`first_layer_lr_scale` 1):
     /// they hold the sharp turns between neighbouring classes, and at the cold run's 20 × the warm
-    /// run after the benchmark's upload missed its bar in all 60 iterations (98.0 % of in-class
-    /// points against the starting model's 98.3 %); at 1 it met it after 41.
+    /// run after the benchmark's upload missed the bar of the time (an in-class fraction at least
+    /// the starting model's) in all 60 iterations (98.0 % against 98.3 %); at 1 it met it after 41.
     pub fn warm(&self) -> TrainConfig {
         TrainConfig {
             iterations: self.iterations.min(WARM_MAX_ITERATIONS),
@@ -513,7 +513,9 @@ pub fn train_warm(
     if let Some(why) = warm_start_blocker(library, cfg, from) {
         return Err(GraphError::Model(format!("no warm start: {why}")));
     }
-    run(library, cfg, Some(from), progress)
+    let mut model = run(library, cfg, Some(from), progress)?;
+    model.descend_from(from.quality());
+    Ok(model)
 }
 
 fn copy_row(dst: &mut [f32], i: usize, src: &[f32], j: usize, dim: usize) {

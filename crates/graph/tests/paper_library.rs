@@ -209,6 +209,33 @@ fn a_retrain_with_an_extreme_in_domain_skill_keeps_the_paper_cases_and_every_cen
     assert_paper_cases(&model, "retrained with floc_far");
 }
 
+/// After an upload of a skill for a new class that shares a face with an old one and widens the
+/// r_perc range (the benchmark's `floc_9`), the warm retrain clears its bar and is as good as a
+/// cold run on the new library, within the warm bar's tolerance; it records the cold run behind it.
+#[test]
+fn a_warm_retrain_after_an_upload_is_as_good_as_a_cold_run_on_the_new_library() {
+    use skillgraph_graph::model::WARM_QUALITY_TOLERANCE;
+    let lib = with_new_skill("floc_9", [0.35, 0.45], [5.5, 6.5]);
+    let cfg = TrainConfig::default();
+    let warm =
+        skillgraph_graph::train::train_warm(&lib, &cfg.warm(), trained(), &mut |_| {}).unwrap();
+    let cold = skillgraph_graph::train::train(&lib, &cfg, &mut |_| {}).unwrap();
+    let (w, c) = (warm.quality(), cold.quality());
+    eprintln!("warm {w:?}\ncold {c:?}");
+    assert!(w.holds_against(Some(trained().quality())), "{w:?}");
+    assert_eq!(w.centres_first, 33, "{w:?}");
+    assert!(
+        w.in_class_select_fraction() >= c.in_class_select_fraction() - WARM_QUALITY_TOLERANCE,
+        "warm {w:?} cold {c:?}"
+    );
+    assert_eq!(
+        w.cold_reference,
+        Some(trained().quality().in_class_select_fraction())
+    );
+    assert_eq!(c.cold_reference, None);
+    assert_paper_cases(&warm, "warm retrained with floc_9");
+}
+
 /// The model `serve` imports on a fresh data directory (`skills/graph.safetensors`, written by
 /// `graph train --ship`): trained on exactly the shipped library (its fingerprint is checked on
 /// load), and as good as a fresh training.
