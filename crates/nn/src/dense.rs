@@ -137,20 +137,39 @@ pub fn row_product(x: &[f32], w: &[f32], y: &mut [f32]) {
         "row_product: weights are not in × out"
     );
     let mut o = 0;
-    // 256 outputs are 16 AVX-512 registers (of 32): one pass over the weights, row after row.
-    // With AVX2's 16 registers a block of 64 (8 of them) is the widest that does not spill.
+    // 256 outputs are 16 AVX-512 registers (of 32): one pass over the weights, row after row, and
+    // a remainder of 128 or 96 (the graph's embedding width) one more pass. With AVX2's 16
+    // registers a block of 64 (8 of them) is the widest that does not spill. What is left takes
+    // one block of each smaller width: a narrow block is one chain of dependent additions per
+    // register, so four passes of 8 outputs cost more than one of 32.
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         while o + 256 <= out {
             row_block::<256>(x, w, out, o, y);
             o += 256;
         }
+        if o + 128 <= out {
+            row_block::<128>(x, w, out, o, y);
+            o += 128;
+        }
+        if o + 96 <= out {
+            row_block::<96>(x, w, out, o, y);
+            o += 96;
+        }
     }
     while o + 64 <= out {
         row_block::<64>(x, w, out, o, y);
         o += 64;
     }
-    while o + 8 <= out {
+    if o + 32 <= out {
+        row_block::<32>(x, w, out, o, y);
+        o += 32;
+    }
+    if o + 16 <= out {
+        row_block::<16>(x, w, out, o, y);
+        o += 16;
+    }
+    if o + 8 <= out {
         row_block::<8>(x, w, out, o, y);
         o += 8;
     }
@@ -207,8 +226,8 @@ mod tests {
 
     #[test]
     fn the_blocked_single_row_product_equals_a_plain_sum_for_every_width() {
-        // widths that take the 256-, 64- and 8-blocks and the remainder
-        for out in [300usize, 256, 96, 13] {
+        // widths that take every block (256, 128, 96, 64, 32, 16, 8) and the remainder
+        for out in [300usize, 256, 200, 96, 120, 56, 13] {
             let inp = 37;
             let w: Vec<f32> = (0..inp * out)
                 .map(|i| ((i * 31 % 17) as f32 - 8.0) * 0.01)
