@@ -321,30 +321,86 @@ impl AdamW {
         let (b1, b2) = (self.beta1, self.beta2);
         let decay = 1.0 - self.lr * self.weight_decay;
         let (lr, eps) = (self.lr, self.eps);
-        // Neighbouring parameters almost always share their count: recompute the corrections
-        // only when it changes.
+        // Neighbouring parameters almost always share their count: the corrections are
+        // recomputed only when it changes, and a block whose parameters all share it is updated
+        // by the vectorised loop (the same operations, so the same bits).
         let (mut at, mut c1, mut c2) = (0u32, 0.0f32, 0.0f32);
+        let mut corrections = |n: u32| {
+            if n != at {
+                at = n;
+                let k = i32::try_from(n).unwrap_or(i32::MAX);
+                c1 = 1.0 - b1.powi(k);
+                c2 = 1.0 - b2.powi(k);
+            }
+            (c1, c2)
+        };
+        let hyper = AdamHyper {
+            b1,
+            b2,
+            decay,
+            lr,
+            eps,
+        };
         for r in ranges {
-            for ((((p, &g), m), v), t) in params[r.clone()]
-                .iter_mut()
-                .zip(&grads[r.clone()])
-                .zip(self.m[r.clone()].iter_mut())
-                .zip(self.v[r.clone()].iter_mut())
-                .zip(self.t[r.clone()].iter_mut())
-            {
-                *t += 1;
-                if *t != at {
-                    at = *t;
-                    let n = i32::try_from(at).unwrap_or(i32::MAX);
-                    c1 = 1.0 - b1.powi(n);
-                    c2 = 1.0 - b2.powi(n);
+            let mut start = r.start;
+            while start < r.end {
+                let end = (start + ADAM_BLOCK).min(r.end);
+                let t = &mut self.t[start..end];
+                let (p, g) = (&mut params[start..end], &grads[start..end]);
+                let (m, v) = (&mut self.m[start..end], &mut self.v[start..end]);
+                if t.iter().all(|&n| n == t[0]) {
+                    let n = t[0] + 1;
+                    t.fill(n);
+                    adam_block(p, g, m, v, corrections(n), &hyper);
+                } else {
+                    for k in 0..t.len() {
+                        t[k] += 1;
+                        let c = corrections(t[k]);
+                        adam_block(
+                            &mut p[k..k + 1],
+                            &g[k..k + 1],
+                            &mut m[k..k + 1],
+                            &mut v[k..k + 1],
+                            c,
+                            &hyper,
+                        );
+                    }
                 }
-                *m = b1 * *m + (1.0 - b1) * g;
-                *v = b2 * *v + (1.0 - b2) * g * g;
-                let (mh, vh) = (*m / c1, *v / c2);
-                *p = *p * decay - lr * mh / (vh.sqrt() + eps);
+                start = end;
             }
         }
+    }
+}
+
+/// Parameters per block of [`AdamW::step_ranges`] checked for one shared step count.
+const ADAM_BLOCK: usize = 256;
+
+/// The constants of one AdamW update.
+struct AdamHyper {
+    b1: f32,
+    b2: f32,
+    /// `1 − lr · weight_decay`.
+    decay: f32,
+    lr: f32,
+    eps: f32,
+}
+
+/// The AdamW update of consecutive parameters sharing the bias corrections `(c1, c2)`; compiled
+/// for AVX2/AVX-512 too and picked at run time.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx2+fma", "x86_64+avx2+fma"))]
+fn adam_block(
+    p: &mut [f32],
+    g: &[f32],
+    m: &mut [f32],
+    v: &mut [f32],
+    (c1, c2): (f32, f32),
+    h: &AdamHyper,
+) {
+    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        *m = h.b1 * *m + (1.0 - h.b1) * g;
+        *v = h.b2 * *v + (1.0 - h.b2) * g * g;
+        let (mh, vh) = (*m / c1, *v / c2);
+        *p = *p * h.decay - h.lr * mh / (vh.sqrt() + h.eps);
     }
 }
 
