@@ -712,4 +712,38 @@ mod tests {
         // parameter 0 at its sixth step with a constant gradient: m̂/√v̂ = 1 again
         assert!((before - p[0] - 0.1).abs() < 1e-5, "{}", before - p[0]);
     }
+
+    #[test]
+    fn blocks_sharing_a_step_count_update_exactly_as_one_parameter_at_a_time() {
+        // 700 parameters: a first range moved alone for 3 steps leaves the block at 256..512 with
+        // mixed counts and the others uniform; every update must equal the textbook formula.
+        let len = 700;
+        let (lr, wd) = (0.01f32, 0.1f32);
+        let mut opt = AdamW::new(len, lr, wd);
+        let mut p: Vec<f32> = (0..len).map(|i| (i as f32 * 0.37).sin()).collect();
+        let (mut m, mut v, mut t) = (vec![0.0f32; len], vec![0.0f32; len], vec![0u32; len]);
+        let mut want = p.clone();
+        let grad = |step: usize| -> Vec<f32> {
+            (0..len)
+                .map(|i| ((i * 7 + step * 13) as f32 * 0.11).cos())
+                .collect()
+        };
+        for step in 0..6 {
+            let ranges = if step < 3 { vec![0..300] } else { vec![0..len] };
+            let g = grad(step);
+            opt.step_ranges(&mut p, &g, &ranges);
+            for r in &ranges {
+                for i in r.clone() {
+                    t[i] += 1;
+                    let n = t[i] as i32;
+                    let (c1, c2) = (1.0 - 0.9f32.powi(n), 1.0 - 0.999f32.powi(n));
+                    m[i] = 0.9 * m[i] + (1.0 - 0.9) * g[i];
+                    v[i] = 0.999 * v[i] + (1.0 - 0.999) * g[i] * g[i];
+                    want[i] =
+                        want[i] * (1.0 - lr * wd) - lr * (m[i] / c1) / ((v[i] / c2).sqrt() + 1e-8);
+                }
+            }
+        }
+        assert_eq!(p, want);
+    }
 }
