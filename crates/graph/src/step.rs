@@ -372,6 +372,79 @@ impl AdamW {
     }
 }
 
+/// Σ_k f(k) over `0..dim` in eight interleaved partial sums (so the compiler vectorises it), the
+/// order of [`crate::transh::dot`].
+#[inline(always)]
+fn lane_sum(dim: usize, f: impl Fn(usize) -> f32) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let full = dim - dim % 8;
+    let mut base = 0;
+    while base < full {
+        for (k, a) in acc.iter_mut().enumerate() {
+            *a += f(base + k);
+        }
+        base += 8;
+    }
+    let tail: f32 = (full..dim).map(&f).sum();
+    acc.iter().sum::<f32>() + tail
+}
+
+/// One row's TransH distance: `(‖w‖, (h − t)·ŵ, ‖(h − t) − ((h − t)·ŵ) ŵ + d‖)`; compiled for
+/// AVX2/AVX-512 too and picked at run time.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx2+fma", "x86_64+avx2+fma"))]
+fn row_forward(h: &[f32], t: &[f32], w: &[f32], d: &[f32]) -> (f32, f32, f32) {
+    let dim = h.len();
+    let (t, w, d) = (&t[..dim], &w[..dim], &d[..dim]);
+    let wn = (dot(w, w) + SQRT_EPS).sqrt();
+    let along = lane_sum(dim, |k| (h[k] - t[k]) * w[k]) / wn;
+    let sq = lane_sum(dim, |k| {
+        let x = (h[k] - t[k]) - along * w[k] / wn + d[k];
+        x * x
+    });
+    (wn, along, (sq + SQRT_EPS).sqrt())
+}
+
+/// Per-row scratch of [`row_backward`]: g_v, g_ŵ and g_u (the gradient of h; t's is −g_u).
+struct RowBuffers {
+    gv: Vec<f32>,
+    gwh: Vec<f32>,
+    gu: Vec<f32>,
+}
+
+/// Backward of one row's distance given `k_v = (dL/ddist) / dist`: adds into the rows of `g_d`
+/// and `g_w` and leaves g_u in `row.gu`; compiled for AVX2/AVX-512 too and picked at run time.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx2+fma", "x86_64+avx2+fma"))]
+fn row_backward(
+    (h, t, w, d): (&[f32], &[f32], &[f32], &[f32]),
+    (wn, along, k_v): (f32, f32, f32),
+    g_d: &mut [f32],
+    g_w: &mut [f32],
+    row: &mut RowBuffers,
+) {
+    let dim = h.len();
+    let (t, w, d) = (&t[..dim], &w[..dim], &d[..dim]);
+    let (gv, gwh, gu) = (&mut row.gv[..dim], &mut row.gwh[..dim], &mut row.gu[..dim]);
+    let (g_d, g_w) = (&mut g_d[..dim], &mut g_w[..dim]);
+    for k in 0..dim {
+        let u = h[k] - t[k];
+        gv[k] = k_v * (u - along * w[k] / wn + d[k]);
+    }
+    let wh_gv = lane_sum(dim, |k| gv[k] * w[k] / wn);
+    // v = u − (u·ŵ) ŵ + d: g_u = g_v − ŵ (ŵ·g_v); g_ŵ = −(ŵ·g_v) u − (u·ŵ) g_v
+    for k in 0..dim {
+        let u = h[k] - t[k];
+        gu[k] = gv[k] - w[k] / wn * wh_gv;
+        g_d[k] += gv[k];
+        gwh[k] = -wh_gv * u - along * gv[k];
+    }
+    let w_gwh = lane_sum(dim, |k| w[k] * gwh[k]);
+    // ŵ = w / ‖w‖: g_w = g_ŵ / ‖w‖ − w (w·g_ŵ) / ‖w‖³
+    let wn3 = wn * wn * wn;
+    for k in 0..dim {
+        g_w[k] += gwh[k] / wn - w[k] * w_gwh / wn3;
+    }
+}
+
 /// Parameters per block of [`AdamW::step_ranges`] checked for one shared step count.
 const ADAM_BLOCK: usize = 256;
 
@@ -468,25 +541,12 @@ pub fn loss_and_grad(
     ws.dist.resize(rows, 0.0);
     ws.along.resize(rows, 0.0);
     ws.wn.resize(rows, 0.0);
-    let mut v = vec![0.0f32; dim];
     for r in 0..rows {
         let (h, t) = (ent(b.head[r]), ent(b.tail[r]));
         let (wr, dr) = (b.rel_w[r] as usize, b.rel_d[r] as usize);
         let w = &w_all[wr * dim..(wr + 1) * dim];
         let d = &d_all[dr * dim..(dr + 1) * dim];
-        let wn = (dot(w, w) + SQRT_EPS).sqrt();
-        let mut along = 0.0;
-        for k in 0..dim {
-            along += (h[k] - t[k]) * w[k];
-        }
-        along /= wn;
-        let mut sq = 0.0;
-        for k in 0..dim {
-            let x = (h[k] - t[k]) - along * w[k] / wn + d[k];
-            v[k] = x;
-            sq += x * x;
-        }
-        let dist = (sq + SQRT_EPS).sqrt();
+        let (wn, along, dist) = row_forward(h, t, w, d);
         ws.s[r] = (-LAMBDA * dist).exp();
         ws.dist[r] = dist;
         ws.along[r] = along;
@@ -572,8 +632,11 @@ pub fn loss_and_grad(
     let nd = n * dim;
     let (g_skills_t, rest) = table_grads.split_at_mut(nd);
     let (g_w, g_d) = rest.split_at_mut(2 * nd);
-    let mut gv = vec![0.0f32; dim];
-    let mut gwh = vec![0.0f32; dim];
+    let mut row = RowBuffers {
+        gv: vec![0.0; dim],
+        gwh: vec![0.0; dim],
+        gu: vec![0.0; dim],
+    };
     for r in 0..rows {
         let g = g_s[r];
         if g == 0.0 {
@@ -584,33 +647,22 @@ pub fn loss_and_grad(
         let (wr, dr) = (b.rel_w[r] as usize, b.rel_d[r] as usize);
         let w = &w_all[wr * dim..(wr + 1) * dim];
         let d = &d_all[dr * dim..(dr + 1) * dim];
-        let (wn, along, dist) = (ws.wn[r], ws.along[r], ws.dist[r]);
         // dS/ddist = −λ S; dv = g_dist · v / dist
         let g_dist = g * (-LAMBDA * s[r]);
-        let k_v = g_dist / dist;
-        let mut wh_gv = 0.0;
-        for k in 0..dim {
-            let u = h[k] - t[k];
-            let vk = u - along * w[k] / wn + d[k];
-            gv[k] = k_v * vk;
-            wh_gv += gv[k] * w[k] / wn;
+        let k_v = g_dist / ws.dist[r];
+        row_backward(
+            (h, t, w, d),
+            (ws.wn[r], ws.along[r], k_v),
+            &mut g_d[dr * dim..(dr + 1) * dim],
+            &mut g_w[wr * dim..(wr + 1) * dim],
+            &mut row,
+        );
+        // (head and tail may be one row: the two updates one after the other)
+        for (e, gu) in ws.g_ent[hi * dim..(hi + 1) * dim].iter_mut().zip(&row.gu) {
+            *e += gu;
         }
-        // v = u − (u·ŵ) ŵ + d: g_u = g_v − ŵ (ŵ·g_v); g_ŵ = −(ŵ·g_v) u − (u·ŵ) g_v
-        let mut w_gwh = 0.0;
-        for k in 0..dim {
-            let u = h[k] - t[k];
-            let wh = w[k] / wn;
-            let gu = gv[k] - wh * wh_gv;
-            ws.g_ent[hi * dim + k] += gu;
-            ws.g_ent[ti * dim + k] -= gu;
-            g_d[dr * dim + k] += gv[k];
-            gwh[k] = -wh_gv * u - along * gv[k];
-            w_gwh += w[k] * gwh[k];
-        }
-        // ŵ = w / ‖w‖: g_w = g_ŵ / ‖w‖ − w (w·g_ŵ) / ‖w‖³
-        let wn3 = wn * wn * wn;
-        for k in 0..dim {
-            g_w[wr * dim + k] += gwh[k] / wn - w[k] * w_gwh / wn3;
+        for (e, gu) in ws.g_ent[ti * dim..(ti + 1) * dim].iter_mut().zip(&row.gu) {
+            *e -= gu;
         }
     }
 
