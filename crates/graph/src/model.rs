@@ -30,8 +30,8 @@ const META_KEY: &str = "skillgraph_model";
 /// ([`Quality::holds_against`]). The starting model answered another library: an upload adds a
 /// class, often with faces it shares with old ones and wider normalisation ranges, and a cold run
 /// on the new library does not reach the old fraction either. Measured after the benchmark's
-/// upload (`bench graph`): the starting model 98.8 %, a cold run on the new library 98.0 % (744
-/// of 759 points), the warm run 98.0 % (744). One point is also about the spread of cold runs over
+/// upload (`bench graph`, with an earlier shipped model): the starting model 98.8 %, a cold run on
+/// the new library 98.0 % (744 of 759 points), the warm run 98.0 % (744). One point is also about the spread of cold runs over
 /// seeds (98.3–99.3 %, docs/decisions.md).
 pub const WARM_QUALITY_TOLERANCE: f64 = 0.01;
 
