@@ -1,6 +1,8 @@
 //! Utilisation (SPEC §3.5): parse and normalise a query, encode it, score every skill
 //! (S_e, S_t, S = S_e·S_t), rank best first and decide. Batches encode all queries at once.
 
+use std::cell::Cell;
+
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -136,14 +138,27 @@ impl GraphModel {
         Ok(self.answer(&p))
     }
 
-    /// Answers a parsed query.
+    /// Answers a parsed query. The two encoders run one after the other, in the opposite order
+    /// from the previous query on the same thread: their weights (1.2 MB for the paper's shape)
+    /// do not fit a 1 MB L2 cache, and a query that starts with the encoder the previous one ended
+    /// with finds more of its weights still cached. Measured on the paper library's model: the
+    /// two encoders' products alone 13.9 against 14.7 µs (median of 8 alternating rounds), whole
+    /// queries 24.9 against 25.5 µs (8 alternating runs on a noisy machine). The results do not
+    /// depend on the order.
     pub fn answer(&self, p: &ParsedQuery) -> QueryResult {
+        thread_local! {
+            static TASK_FIRST: Cell<bool> = const { Cell::new(false) };
+        }
         let (e, t) = self.encode_inputs(&p.env, p.family, &p.task);
-        let scores = self.score_encoded_keep(
-            &self.env_encoder.forward(&e),
-            &self.task_encoder.forward(&t),
-            p.keep(),
-        );
+        let task_first = TASK_FIRST.with(|f| f.replace(!f.get()));
+        let (h_env, h_task) = if task_first {
+            let h_task = self.task_encoder.forward(&t);
+            (self.env_encoder.forward(&e), h_task)
+        } else {
+            let h_env = self.env_encoder.forward(&e);
+            (h_env, self.task_encoder.forward(&t))
+        };
+        let scores = self.score_encoded_keep(&h_env, &h_task, p.keep());
         self.result(p, &scores)
     }
 

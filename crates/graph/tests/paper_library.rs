@@ -254,6 +254,21 @@ fn the_shipped_model_fits_the_shipped_library_and_answers_the_paper_cases() {
 }
 
 #[test]
+fn consecutive_queries_on_one_thread_answer_alike_whichever_encoder_runs_first() {
+    // a thread alternates the order of the two encoders from query to query
+    let model = trained();
+    let q = Query::vectors(&[1.0, 6.0], "flocking", &[1.0, 0.0, 0.6, 3.0]);
+    let cfg = DecisionConfig::default();
+    let (a, b, c) = (
+        model.query(&q, &cfg).unwrap(),
+        model.query(&q, &cfg).unwrap(),
+        model.query(&q, &cfg).unwrap(),
+    );
+    assert_eq!(a, b);
+    assert_eq!(b, c);
+}
+
+#[test]
 fn model_round_trips_through_safetensors_and_checks_the_library() {
     let model = trained();
     let dir = tempfile::tempdir().unwrap();
