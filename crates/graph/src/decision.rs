@@ -101,11 +101,10 @@ pub struct QueryPoint<'a> {
     pub task: &'a [f64],
 }
 
+/// `x` to 4 decimals without trailing zeros: the shortest form of `x` rounded to 4 decimals
+/// (the exact-decimal `{:.4}` and a trim took about a microsecond a query, 5 % of its time).
 fn fmt(x: f64) -> String {
-    format!("{:.4}", x)
-        .trim_end_matches('0')
-        .trim_end_matches('.')
-        .to_string()
+    format!("{}", (x * 1e4).round() / 1e4)
 }
 
 /// First feature of the query outside the members' span ± tolerance, described.
@@ -287,6 +286,24 @@ mod tests {
     }
 
     const ENV: [f64; 2] = [1.0, 6.0];
+
+    #[test]
+    fn numbers_in_reasons_have_four_decimals_at_most_as_with_a_trimmed_fixed_format() {
+        let fixed = |x: f64| {
+            format!("{:.4}", x)
+                .trim_end_matches('0')
+                .trim_end_matches('.')
+                .to_string()
+        };
+        assert_eq!(fmt(0.95), "0.95");
+        assert_eq!(fmt(1.0), "1");
+        assert_eq!(fmt(0.97125), "0.9713");
+        for k in 0..200_000u32 {
+            // scores and thresholds: (0, 1], and a few above
+            let x = (k as f64 * 0.618_033_988_7).fract() * 1.2 + 1e-6;
+            assert_eq!(fmt(x), fixed(x), "{x}");
+        }
+    }
 
     #[test]
     fn select_when_top_score_above_alpha_high() {
