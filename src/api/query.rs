@@ -187,7 +187,7 @@ impl From<Answer> for QueryResponse {
                          env_score,
                          task_score,
                      }| RankedSkillView {
-                        skill,
+                        skill: skill.to_string(),
                         score,
                         env_score,
                         task_score,

@@ -153,7 +153,7 @@ fn top_skill(library: &Library, paths: &Paths, query: &QueryArgs) -> anyhow::Res
             ))
         })?;
     Ok(Base {
-        skill: top.skill.clone(),
+        skill: top.skill.to_string(),
         score: top.score,
         path: weights,
     })

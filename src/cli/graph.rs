@@ -359,7 +359,8 @@ pub fn run(command: GraphCommand) -> anyhow::Result<()> {
                     .query(&query, &DecisionConfig::default())
                     .map_err(cli_error)?;
                 let path = out.join("scores.png");
-                let labels: Vec<String> = result.ranking.iter().map(|r| r.skill.clone()).collect();
+                let labels: Vec<String> =
+                    result.ranking.iter().map(|r| r.skill.to_string()).collect();
                 let values: Vec<f64> = result.ranking.iter().map(|r| r.score).collect();
                 let title = format!("top-16 scores: env {} / {} {}", q.env, q.family, q.task);
                 skillgraph_plot::bar_chart(&path, &title, &labels, &values, 0.95)?;

@@ -3,6 +3,7 @@
 
 use std::collections::HashMap;
 use std::path::Path;
+use std::sync::Arc;
 
 use safetensors::tensor::TensorView;
 use safetensors::{Dtype, SafeTensors};
@@ -140,6 +141,8 @@ pub struct GraphModel {
     tables: Tables,
     pub(crate) env_index: RelationIndex,
     pub(crate) task_index: RelationIndex,
+    /// Skill names in index order, shared with every ranking that names them.
+    pub(crate) names: Vec<Arc<str>>,
     /// Half-precision screens of both relations, for libraries of at least
     /// [`SCREEN_MIN_SKILLS`] skills (`None` below that or when a row does not fit half precision).
     screens: Option<(Screen, Screen)>,
@@ -208,6 +211,11 @@ impl GraphModel {
             None
         };
         GraphModel {
+            names: meta
+                .skills
+                .iter()
+                .map(|s| Arc::from(s.name.as_str()))
+                .collect(),
             layout: meta.schema.task_layout(),
             env_encoder: Encoder::new(env_layers, act),
             task_encoder: Encoder::new(task_layers, act),

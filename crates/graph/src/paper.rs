@@ -68,7 +68,7 @@ impl PaperCase {
             return fail(format!("decision {:?}, expected {:?}", d.kind, e.decision));
         }
         if let Some(top) = &e.top {
-            let got = result.ranking.first().map(|r| r.skill.as_str());
+            let got = result.ranking.first().map(|r| &*r.skill);
             if got != Some(top.as_str()) {
                 return fail(format!("top {got:?}, expected {top}"));
             }

@@ -2,6 +2,7 @@
 //! (S_e, S_t, S = S_e·S_t), rank best first and decide. Batches encode all queries at once.
 
 use std::cell::Cell;
+use std::sync::Arc;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -105,7 +106,7 @@ impl ParsedQuery {
 /// One ranking row.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RankedSkill {
-    pub skill: String,
+    pub skill: Arc<str>,
     pub score: f64,
     pub env_score: f64,
     pub task_score: f64,
@@ -176,7 +177,7 @@ impl GraphModel {
         let ranking = top_indices(&scores.total, p.top_k)
             .into_iter()
             .map(|j| RankedSkill {
-                skill: skills[j].name.clone(),
+                skill: Arc::clone(&self.names[scores.ids.as_ref().map_or(j, |ids| ids[j])]),
                 score: scores.total[j] as f64,
                 env_score: scores.env[j] as f64,
                 task_score: scores.task[j] as f64,

@@ -101,7 +101,7 @@ fn a_third_family_added_as_data_trains_and_queries() {
     ] {
         let q = Query::vectors(&[1.0, 6.0], "formation", &[1.0, spacing, rows]);
         let r = model.query(&q, &cfg).unwrap();
-        assert_eq!(r.ranking[0].skill, name, "{:?}", &r.ranking[..3]);
+        assert_eq!(&*r.ranking[0].skill, name, "{:?}", &r.ranking[..3]);
     }
     // features by name work for the new family too, and its feature list is enforced
     let named = Query {
@@ -114,7 +114,7 @@ fn a_third_family_added_as_data_trains_and_queries() {
         ..Query::vectors(&[0.0, 6.0], "formation", &[])
     };
     assert_eq!(
-        model.query(&named, &cfg).unwrap().ranking[0].skill,
+        &*model.query(&named, &cfg).unwrap().ranking[0].skill,
         "form_2_periodic"
     );
     let bad = Query::vectors(&[1.0, 6.0], "formation", &[1.0, 0.3]);

@@ -331,10 +331,10 @@ fn page_body(viewer: &Viewer, schema: &Schema, r: &Rendered) -> Markup {
                 p.muted { "Answered by graph version " code { (result.model_version) } "." }
                 @let chosen: Vec<&str> = d.skills.iter().map(|m| m.skill.as_str()).collect();
                 @let bars: Vec<Bar> = result.ranking.iter().map(|s| Bar {
-                    label: s.skill.clone(),
+                    label: s.skill.to_string(),
                     value: s.score,
-                    role: if chosen.contains(&s.skill.as_str()) { BarRole::Chosen }
-                          else if d.excluded.iter().any(|e| e.skill == s.skill) { BarRole::Excluded }
+                    role: if chosen.contains(&&*s.skill) { BarRole::Chosen }
+                          else if d.excluded.iter().any(|e| *e.skill == *s.skill) { BarRole::Excluded }
                           else { BarRole::Other },
                 }).collect();
                 (score_bars("scores", &format!("Top {} scores", bars.len()), &bars, *alpha_high, *alpha_low))
