@@ -90,8 +90,8 @@ impl Service {
         Ok(())
     }
 
-    /// Deletes old versions (`graph.keep_versions`) in `tx`, commits it (it must have activated
-    /// `model` already) and swaps the model in.
+    /// Deletes old versions (`graph.keep_versions`) in `tx`, swaps the model in and commits `tx`
+    /// (which must have activated `model` already); a failed commit swaps the previous model back.
     pub(super) async fn commit_activation(
         &self,
         mut tx: crate::store::Tx,
@@ -99,12 +99,20 @@ impl Service {
     ) -> Result<(), ServiceError> {
         let _order = self.models.activation.lock().await;
         let pruned = model_rows::prune(&mut tx, self.config.graph.keep_versions).await?;
+        // The model answers queries before the transaction commits: once the commit is visible
+        // (a run read as succeeded, a version read as active), every query sees the model. Were
+        // the swap after the commit, a client could read the run as succeeded and still be
+        // answered by the old model. A commit that fails puts the previous model back.
+        let version = model.version().to_string();
+        let previous = self.models.active.swap(Some(Arc::new(model)));
+        if let Err(e) = crate::store::commit(tx).await {
+            self.models.active.store(previous);
+            return Err(e.into());
+        }
         if pruned > 0 {
             tracing::info!(versions = pruned, "deleted old graph model versions");
         }
-        crate::store::commit(tx).await?;
-        tracing::info!(version = %model.version(), "graph model activated");
-        self.models.swap(Arc::new(model));
+        tracing::info!(%version, "graph model activated");
         Ok(())
     }
 
