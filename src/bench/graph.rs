@@ -277,6 +277,10 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     );
     let (paper, passed) = paper_cases(&model, &args.paths)?;
     println!("graph_paper_cases_passed {passed} of {}", paper.len());
+    println!(
+        "query_encoder_rounding_max_score_error {:.2e} score",
+        rounding_error(&model)
+    );
 
     let upload = with_upload(&library);
     let start = Instant::now();
@@ -445,4 +449,25 @@ fn run_torch_peer(
         });
     }
     Ok(lines)
+}
+
+/// The largest difference between a score of the half-precision inference encoders and of the
+/// trained f32 weights, over 16 in-class points per skill (S, S_e and S_t of every skill).
+fn rounding_error(model: &GraphModel) -> f32 {
+    let points = crate::graph::quality::in_class_points(model.skills(), 16, 5);
+    let mut worst = 0.0f32;
+    for p in &points {
+        let half = model.score_raw(&p.env, p.family, &p.task);
+        let exact = model.score_raw_exact(&p.env, p.family, &p.task);
+        for (a, b) in [
+            (&half.total, &exact.total),
+            (&half.env, &exact.env),
+            (&half.task, &exact.task),
+        ] {
+            for (x, y) in a.iter().zip(b) {
+                worst = worst.max((x - y).abs());
+            }
+        }
+    }
+    worst
 }

@@ -119,11 +119,16 @@ impl TrainableEncoder {
     }
 }
 
-/// The inference form: the encoder as the shared [`Mlp`] (hidden activation, tanh at the output),
-/// holding its weights transposed too so a single query runs through the register-blocked
-/// single-row kernel; batches use the matrix product.
+/// The inference form: the encoder as the shared [`Mlp`] (hidden activation, tanh at the output)
+/// with its weights rounded to half precision ([`Mlp::with_half_row_kernel`]), so a single query
+/// runs through the half-precision single-row kernel; batches multiply the same rounded weights.
+/// The paper shape's two encoders hold 1.2 MB of f32 weights, more than a 1 MB L2 cache, and a
+/// query reads all of them once: in half precision both fit. The trained weights are kept as they
+/// are for saving and warm starts ([`Encoder::layers`]); what rounding does to scores and
+/// decisions is stated and tested in `model.rs` ([`crate::model::ENCODER_ROUNDING_SCORE_BOUND`]).
 #[derive(Clone, Debug)]
 pub struct Encoder {
+    trained: Vec<Dense>,
     net: Mlp,
 }
 
@@ -131,15 +136,17 @@ impl Encoder {
     /// An encoder from its layers; panics unless each layer's input width is the previous one's
     /// output width (layers are checked by [`Dense::new`]).
     pub fn new(layers: Vec<Dense>, activation: Activation) -> Encoder {
-        let net = Mlp::new(layers, activation, Activation::Tanh)
+        let net = Mlp::new(layers.clone(), activation, Activation::Tanh)
             .expect("encoder layers: at least one, and their widths chain");
         Encoder {
-            net: net.with_row_kernel(),
+            trained: layers,
+            net: net.with_half_row_kernel(),
         }
     }
 
+    /// The trained (unrounded) layers.
     pub fn layers(&self) -> &[Dense] {
-        self.net.layers()
+        &self.trained
     }
 
     pub fn activation(&self) -> Activation {
@@ -162,6 +169,14 @@ impl Encoder {
 
     pub fn forward(&self, x: &[f32]) -> Vec<f32> {
         self.forward_batch(x, 1)
+    }
+
+    /// [`Encoder::forward_batch`] through the trained, unrounded weights (the reference of the
+    /// rounding; it builds the network anew on each call).
+    pub fn forward_exact(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        Mlp::new(self.trained.clone(), self.net.hidden(), self.net.output())
+            .expect("the trained layers chain")
+            .forward(x, rows)
     }
 }
 
@@ -220,7 +235,8 @@ mod tests {
     }
 
     #[test]
-    fn trainable_and_inference_forms_agree() {
+    fn the_inference_form_is_the_trainable_form_over_half_rounded_weights() {
+        use skillgraph_nn::dense::{half_bits, half_value};
         let mut rng = ChaCha8Rng::seed_from_u64(6);
         let cfg = EncoderConfig {
             hidden: vec![16],
@@ -228,15 +244,37 @@ mod tests {
             activation: Activation::LeakyRelu,
         };
         let layers = init_layers(3, &cfg, &mut rng);
-        let t = TrainableEncoder::new(&layers, cfg.activation, &Device::Cpu).unwrap();
+        let rounded: Vec<Dense> = layers
+            .iter()
+            .map(|l| {
+                let w = l
+                    .weight()
+                    .iter()
+                    .map(|&w| half_value(half_bits(w)))
+                    .collect();
+                Dense::new(l.in_dim(), l.out_dim(), w, l.bias().to_vec()).unwrap()
+            })
+            .collect();
+        let forward = |layers: &[Dense], x: &[f32]| {
+            let t = TrainableEncoder::new(layers, cfg.activation, &Device::Cpu).unwrap();
+            let y = t
+                .forward(&Tensor::from_slice(x, (1, x.len()), &Device::Cpu).unwrap())
+                .unwrap();
+            y.flatten_all().unwrap().to_vec1::<f32>().unwrap()
+        };
         let x = [0.2f32, -0.7, 0.9];
-        let got = t
-            .forward(&Tensor::from_slice(&x, (1, 3), &Device::Cpu).unwrap())
-            .unwrap();
-        let got = got.flatten_all().unwrap().to_vec1::<f32>().unwrap();
-        let want = Encoder::new(layers, cfg.activation).forward(&x);
-        for (a, b) in got.iter().zip(&want) {
-            assert!((a - b).abs() < 1e-5);
+        let enc = Encoder::new(layers.clone(), cfg.activation);
+        assert_eq!(
+            enc.layers(),
+            &layers[..],
+            "the trained weights are kept unrounded"
+        );
+        let got = enc.forward(&x);
+        for (a, b) in forward(&rounded, &x).iter().zip(&got) {
+            assert!((a - b).abs() < 1e-6);
+        }
+        for (a, b) in forward(&layers, &x).iter().zip(&got) {
+            assert!((a - b).abs() < 1e-3);
         }
     }
 

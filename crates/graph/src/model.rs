@@ -131,6 +131,13 @@ pub struct ModelParts<'a> {
     pub stats: RunStats,
 }
 
+/// The largest difference a score (S, S_e or S_t) may show between the inference encoders, whose
+/// weights are rounded to half precision ([`crate::encoder::Encoder`]), and the trained f32
+/// weights ([`GraphModel::score_raw_exact`]). Measured on the shipped paper library's model: at
+/// most 1.5e-4 (mean 9e-6) over 131 072 scores of in-class and perturbed points; the tests hold
+/// it to this bound and to the same decisions on the paper cases.
+pub const ENCODER_ROUNDING_SCORE_BOUND: f32 = 1e-3;
+
 /// A trained, immutable skill graph, ready to answer queries.
 #[derive(Clone, Debug)]
 pub struct GraphModel {
@@ -369,6 +376,17 @@ impl GraphModel {
         self.score_encoded(
             &self.env_encoder.forward(&e),
             &self.task_encoder.forward(&t),
+        )
+    }
+
+    /// [`GraphModel::score_raw`] through the trained f32 weights instead of the half-precision
+    /// inference encoders: the reference the rounding is measured against
+    /// ([`ENCODER_ROUNDING_SCORE_BOUND`]). Slower (it rebuilds both networks); not a query path.
+    pub fn score_raw_exact(&self, env: &[f64], family: usize, task: &[f64]) -> Scores {
+        let (e, t) = self.encode_inputs(env, family, task);
+        self.score_encoded(
+            &self.env_encoder.forward_exact(&e, 1),
+            &self.task_encoder.forward_exact(&t, 1),
         )
     }
 

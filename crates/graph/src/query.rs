@@ -140,12 +140,11 @@ impl GraphModel {
     }
 
     /// Answers a parsed query. The two encoders run one after the other, in the opposite order
-    /// from the previous query on the same thread: their weights (1.2 MB for the paper's shape)
-    /// do not fit a 1 MB L2 cache, and a query that starts with the encoder the previous one ended
-    /// with finds more of its weights still cached. Measured on the paper library's model: the
-    /// two encoders' products alone 13.9 against 14.7 µs (median of 8 alternating rounds), whole
-    /// queries 24.9 against 25.5 µs (8 alternating runs on a noisy machine). The results do not
-    /// depend on the order.
+    /// from the previous query on the same thread, so a query starts on the weights the previous
+    /// one used last. Measured when the weights were f32 (1.2 MB for the paper's shape, more than
+    /// a 1 MB L2 cache): the two encoders' products alone 13.9 against 14.7 µs (median of 8
+    /// alternating rounds), whole queries 24.9 against 25.5 µs; in half precision (0.6 MB) both
+    /// fit and the order matters less. The results do not depend on the order.
     pub fn answer(&self, p: &ParsedQuery) -> QueryResult {
         thread_local! {
             static TASK_FIRST: Cell<bool> = const { Cell::new(false) };

@@ -253,6 +253,64 @@ fn the_shipped_model_fits_the_shipped_library_and_answers_the_paper_cases() {
     assert_paper_cases(&model, "shipped");
 }
 
+/// Queries run the encoders with half-precision weights; every score stays within
+/// `ENCODER_ROUNDING_SCORE_BOUND` of the trained f32 weights' score, over in-class points of
+/// every skill and the same points moved by up to ±20 % per feature, and the in-class selections
+/// are those of the trained weights but for points whose top two skills are that close.
+#[test]
+fn half_precision_inference_scores_are_within_the_stated_bound_of_the_trained_weights() {
+    use rand::{Rng, SeedableRng};
+    use skillgraph_graph::model::ENCODER_ROUNDING_SCORE_BOUND;
+    let path = root()
+        .join("skills")
+        .join(skillgraph_graph::model::SHIPPED_MODEL_FILE);
+    let model = GraphModel::load(&path, &library()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+    let points = skillgraph_graph::quality::in_class_points(model.skills(), 8, 31);
+    let (mut worst, mut moved_selections) = (0.0f32, 0);
+    for p in &points {
+        let mut jitter = |v: &[f64]| -> Vec<f64> {
+            v.iter()
+                .map(|x| x * (1.0 + rng.random_range(-0.2..0.2)))
+                .collect()
+        };
+        let (env, task) = (jitter(&p.env), jitter(&p.task));
+        for (env, task) in [(&p.env, &p.task), (&env, &task)] {
+            let half = model.score_raw(env, p.family, task);
+            let exact = model.score_raw_exact(env, p.family, task);
+            for (a, b) in [
+                (&half.total, &exact.total),
+                (&half.env, &exact.env),
+                (&half.task, &exact.task),
+            ] {
+                for (x, y) in a.iter().zip(b) {
+                    worst = worst.max((x - y).abs());
+                }
+            }
+            let top =
+                |s: &[f32]| (0..s.len()).max_by(|&a, &b| s[a].total_cmp(&s[b]).then(b.cmp(&a)));
+            let (h, e) = (top(&half.total).unwrap(), top(&exact.total).unwrap());
+            if h != e {
+                moved_selections += 1;
+                assert!(
+                    (exact.total[e] - exact.total[h]).abs() < 2.0 * ENCODER_ROUNDING_SCORE_BOUND,
+                    "the top skill changed between scores {} and {}",
+                    exact.total[e],
+                    exact.total[h]
+                );
+            }
+        }
+    }
+    eprintln!(
+        "largest score difference {worst:.2e}; top skill changed at {moved_selections} of {} points",
+        2 * points.len()
+    );
+    assert!(
+        worst > 0.0 && worst <= ENCODER_ROUNDING_SCORE_BOUND,
+        "{worst}"
+    );
+}
+
 #[test]
 fn consecutive_queries_on_one_thread_answer_alike_whichever_encoder_runs_first() {
     // a thread alternates the order of the two encoders from query to query

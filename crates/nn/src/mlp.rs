@@ -1,11 +1,12 @@
 //! The multi-layer perceptron both the graph's encoders and the swarm policies run: dense layers,
 //! one activation after the hidden layers and one after the last, and one forward pass. Batches go
-//! through [`crate::matmul`]; a network built [`Mlp::with_row_kernel`] also keeps its weights
-//! transposed and runs inputs of fewer than [`ROW_KERNEL_MAX_ROWS`] rows through the
-//! register-blocked [`row_product`], the latency-bound case (one query, one robot).
+//! through [`crate::matmul`]; a network built [`Mlp::with_half_row_kernel`] rounds its weights to
+//! half precision, keeps them transposed in half precision too and runs inputs of fewer than
+//! [`ROW_KERNEL_MAX_ROWS`] rows through the register-blocked [`row_product_half`], the
+//! latency-bound case (one query).
 
 use crate::activation::Activation;
-use crate::dense::{row_product, Dense};
+use crate::dense::{half_bits, half_value, row_product_half, Dense};
 
 /// Inputs with fewer rows than this take the single-row kernel when the network has one.
 pub const ROW_KERNEL_MAX_ROWS: usize = 4;
@@ -23,8 +24,9 @@ pub struct Mlp {
     layers: Vec<Dense>,
     hidden: Activation,
     output: Activation,
-    /// Each layer's `Wᵀ` (`in × out`) for [`row_product`]; dropped whenever weights may change.
-    transposed: Option<Vec<Vec<f32>>>,
+    /// Each layer's `Wᵀ` (`in × out`) in half precision (binary16 bits) for the single-row kernel;
+    /// dropped whenever weights may change.
+    transposed: Option<Vec<Vec<u16>>>,
 }
 
 impl Mlp {
@@ -41,10 +43,24 @@ impl Mlp {
         })
     }
 
-    /// The same network, also holding its weights transposed for the single-row kernel (inference
-    /// copies: the cache is dropped by [`Mlp::tensors_mut`]).
-    pub fn with_row_kernel(mut self) -> Mlp {
-        self.transposed = Some(self.layers.iter().map(Dense::transposed_weight).collect());
+    /// The same network with every weight (not the biases) rounded to the nearest half-precision
+    /// value, and those weights kept transposed in half precision for the single-row kernel
+    /// ([`row_product_half`]: half the bytes). Batches multiply the same rounded weights in f32, so
+    /// both paths compute one network; its outputs differ from the unrounded network's by the
+    /// rounding (at most 2⁻¹¹ of each weight). An inference copy: the kernel is dropped by
+    /// [`Mlp::tensors_mut`].
+    pub fn with_half_row_kernel(mut self) -> Mlp {
+        for l in &mut self.layers {
+            for w in l.weight_mut() {
+                *w = half_value(half_bits(*w));
+            }
+        }
+        self.transposed = Some(
+            self.layers
+                .iter()
+                .map(|l| l.transposed_weight().into_iter().map(half_bits).collect())
+                .collect(),
+        );
         self
     }
 
@@ -122,7 +138,7 @@ impl Mlp {
                         .zip(dst.chunks_exact_mut(layer.out_dim()))
                     {
                         yr.copy_from_slice(layer.bias());
-                        row_product(xr, &t[i], yr);
+                        row_product_half(xr, &t[i], yr);
                     }
                 }
                 None => layer.forward(src, rows, dst),
@@ -177,39 +193,56 @@ mod tests {
     }
 
     #[test]
-    fn the_row_kernel_and_the_matrix_product_agree_and_weight_changes_drop_the_kernel() {
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
+    fn the_half_row_kernel_runs_the_rounded_network_and_weight_changes_drop_it() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
         let layers = vec![
-            Dense::init(9, 32, &mut rng),
-            Dense::init(32, 300, &mut rng),
-            Dense::init(300, 8, &mut rng),
+            Dense::init(9, 64, &mut rng),
+            Dense::init(64, 300, &mut rng),
+            Dense::init(300, 96, &mut rng),
         ];
-        let plain = Mlp::new(layers, Activation::Tanh, Activation::Tanh).unwrap();
-        let fast = plain.clone().with_row_kernel();
-        let x: Vec<f32> = (0..9 * 6).map(|i| (i as f32 * 0.1).cos()).collect();
-        let batch = plain.forward(&x, 6);
-        assert_eq!(
-            fast.forward(&x, 6),
-            batch,
-            "batches take the matrix product either way"
-        );
-        for r in 0..6 {
-            let single = fast.forward(&x[r * 9..(r + 1) * 9], 1);
-            for k in 0..8 {
-                assert!((batch[r * 8 + k] - single[k]).abs() < 1e-5);
+        let exact = Mlp::new(layers, Activation::Tanh, Activation::Tanh).unwrap();
+        let half = exact.clone().with_half_row_kernel();
+        for (a, b) in exact.layers().iter().zip(half.layers()) {
+            assert_eq!(a.bias(), b.bias(), "biases stay f32");
+            for (wa, wb) in a.weight().iter().zip(b.weight()) {
+                assert!((wa - wb).abs() <= wa.abs() / 2048.0 + 1e-7);
+                assert_eq!(half_value(half_bits(*wb)), *wb, "weights hold half values");
             }
         }
-        let mut changed = fast.clone();
+        // Batches multiply the rounded weights in f32: the plain network over them, exactly.
+        let rounded = Mlp::new(half.layers().to_vec(), Activation::Tanh, Activation::Tanh).unwrap();
+        let x: Vec<f32> = (0..9 * 5).map(|i| (i as f32 * 0.3).sin()).collect();
+        let batch = half.forward(&x, 5);
+        assert_eq!(batch, rounded.forward(&x, 5));
+        for r in 0..5 {
+            let row = &x[r * 9..(r + 1) * 9];
+            let single = half.forward(row, 1);
+            for k in 0..96 {
+                assert!(
+                    (batch[r * 96 + k] - single[k]).abs() < 1e-5,
+                    "batch and row agree"
+                );
+            }
+            let far = exact
+                .forward(row, 1)
+                .iter()
+                .zip(&single)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f32::max);
+            assert!(far > 0.0 && far < 2e-3, "rounding moves outputs by {far}");
+        }
+        let mut changed = half.clone();
         changed.tensors_mut().next().unwrap()[0] += 1.0;
-        let mut plain_changed = plain.clone();
+        let mut plain_changed = rounded.clone();
         plain_changed.tensors_mut().next().unwrap()[0] += 1.0;
         assert_eq!(
             changed.forward(&x[..9], 1),
-            plain_changed.forward(&x[..9], 1)
+            plain_changed.forward(&x[..9], 1),
+            "a changed network runs the matrix product"
         );
         assert_eq!(
-            plain.param_count(),
-            9 * 32 + 32 + 32 * 300 + 300 + 300 * 8 + 8
+            exact.param_count(),
+            9 * 64 + 64 + 64 * 300 + 300 + 300 * 96 + 96
         );
     }
 
