@@ -71,6 +71,18 @@ pub struct SampleLibrary {
     task_neighbours: Vec<Vec<usize>>,
     /// Share of each class's samples drawn next to one of its faces (see [`draw_sample`]).
     edge_fraction: f64,
+    /// Faces two task classes of a family share (see [`TaskFace`]).
+    task_faces: Vec<TaskFace>,
+}
+
+/// A face two task classes of one family share: feature `feature` (family order) ends at the
+/// lower class where it starts at the upper one, and every other feature's ranges overlap.
+#[derive(Clone, Debug)]
+struct TaskFace {
+    family: usize,
+    lower: usize,
+    upper: usize,
+    feature: usize,
 }
 
 /// How the margin δ of a soft sample from another class is measured.
@@ -99,7 +111,14 @@ pub struct SoftSampling {
     /// Add a rival row to every positive whose sample lies within [`RIVAL_REACH`] of another
     /// class (of the family): the positive's sample scored by a skill of the nearest such class.
     pub rivals: bool,
+    /// Add `batch / MIRROR_PAIRS_DIVISOR` mirror pairs: two virtual task points mirrored across a
+    /// face two task classes share, each scored by a skill of either class.
+    pub mirrors: bool,
 }
+
+/// A step with mirror pairs draws `batch / MIRROR_PAIRS_DIVISOR` of them (32 at batch 256: 64
+/// more distinct virtual entities to encode).
+pub const MIRROR_PAIRS_DIVISOR: usize = 8;
 
 /// A rival row is added for a positive whose sample lies closer than this margin δ to another
 /// class: beyond it the rival's calibrated score 1 − δ is well below the select hinge's target.
@@ -147,6 +166,9 @@ pub struct StepBatch {
     /// Rival rows follow the eight kinds (rows `8 × batch ..`): for each, the positive row whose
     /// sample it scores with a skill of a nearby other class.
     pub rival_anchor: Vec<u32>,
+    /// Mirror pairs follow the rival rows: the first of each pair's four rows (below the face by
+    /// the lower skill, by the upper skill, then above the face likewise).
+    pub mirror: Vec<u32>,
 }
 
 impl StepBatch {
@@ -486,6 +508,7 @@ impl SampleLibrary {
             env_neighbours: Vec::new(),
             task_neighbours: Vec::new(),
             edge_fraction,
+            task_faces: Vec::new(),
         };
         let family_weights: Vec<Vec<f64>> = (0..n_fam)
             .map(|f| {
@@ -512,6 +535,7 @@ impl SampleLibrary {
             },
             RIVAL_REACH,
         );
+        lib.task_faces = shared_faces(&lib.task_class_norm, &lib.task_class_family);
         lib
     }
 
@@ -829,6 +853,55 @@ impl SampleLibrary {
             }
         }
 
+        // Mirror pairs: two virtual task points at the same distance on either side of a shared
+        // face (the same fraction of each class's width), each scored by a skill of either class.
+        let mut mirror = Vec::new();
+        if soft.mirrors && !self.task_faces.is_empty() {
+            let first = 8 * batch + rival_anchor.len();
+            for i in 0..(batch / MIRROR_PAIRS_DIVISOR).max(1) {
+                let f = &self.task_faces[rng.random_range(0..self.task_faces.len())];
+                let (lo_box, hi_box) = (
+                    &self.task_class_norm[f.lower],
+                    &self.task_class_norm[f.upper],
+                );
+                let mut p = vec![0.0; self.task_norm[0].len()];
+                for (m, &slot) in self.family_slots[f.family].iter().enumerate() {
+                    if m != f.feature {
+                        let r = (lo_box[m].0.max(hi_box[m].0), lo_box[m].1.min(hi_box[m].1));
+                        p[slot] = draw(rng, r);
+                    }
+                }
+                let slot = self.family_slots[f.family][f.feature];
+                let face = lo_box[f.feature].1;
+                let u = rng.random_range(0.0..=EDGE_BAND);
+                let mut above = p.clone();
+                p[slot] = face - u * (face - lo_box[f.feature].0);
+                above[slot] = face + u * (hi_box[f.feature].1 - face);
+                let lows = &self.task_class_skills[f.lower];
+                let sa = lows[rng.random_range(0..lows.len())];
+                let highs: Vec<u32> = self.task_class_skills[f.upper]
+                    .iter()
+                    .copied()
+                    .filter(|&b| {
+                        self.skill_env_class[b as usize] == self.skill_env_class[sa as usize]
+                    })
+                    .collect();
+                let highs = if highs.is_empty() {
+                    self.task_class_skills[f.upper].clone()
+                } else {
+                    highs
+                };
+                let sb = highs[rng.random_range(0..highs.len())];
+                let k = vtask.len() as u32;
+                vtask.push((p, f.family));
+                vtask.push((above, f.family));
+                for (pt, sk) in [(k, sa), (k, sb), (k + 1, sa), (k + 1, sb)] {
+                    push(Ent::VirtualTask(pt), n + sk, n + sk, Ent::Skill(sk));
+                }
+                mirror.push((first + 4 * i) as u32);
+            }
+        }
+
         // Rows of the real samples in first-use order, then the virtual ones.
         let ids: Vec<((u8, u32), (u8, u32))> = ents
             .iter()
@@ -892,8 +965,36 @@ impl SampleLibrary {
             soft_margin,
             soft_virtual,
             rival_anchor,
+            mirror,
         }
     }
+}
+
+/// The faces two task classes of one family share ([`TaskFace`]).
+fn shared_faces(boxes: &[Vec<(f64, f64)>], family: &[usize]) -> Vec<TaskFace> {
+    let mut faces = Vec::new();
+    for (a, ba) in boxes.iter().enumerate() {
+        for (b, bb) in boxes.iter().enumerate() {
+            if a == b || family[a] != family[b] {
+                continue;
+            }
+            for k in 0..ba.len() {
+                let touch = ba[k].1 > ba[k].0 && bb[k].1 > bb[k].0 && ba[k].1 == bb[k].0;
+                let overlap = (0..ba.len())
+                    .filter(|&m| m != k)
+                    .all(|m| ba[m].0.max(bb[m].0) <= ba[m].1.min(bb[m].1));
+                if touch && overlap {
+                    faces.push(TaskFace {
+                        family: family[a],
+                        lower: a,
+                        upper: b,
+                        feature: k,
+                    });
+                }
+            }
+        }
+    }
+    faces
 }
 
 /// The class among `candidates` nearest a sample by `margin`, if one is nearer than
@@ -972,6 +1073,7 @@ mod tests {
                 local_fraction: 0.5,
                 neighbour_margin: 0.0,
                 rivals: false,
+                mirrors: false,
             },
             &mut ChaCha8Rng::seed_from_u64(1),
         );
@@ -1037,6 +1139,7 @@ mod tests {
                 local_fraction: 0.0,
                 neighbour_margin: 0.0,
                 rivals: false,
+                mirrors: false,
             },
             &mut ChaCha8Rng::seed_from_u64(3),
         );
@@ -1080,6 +1183,7 @@ mod tests {
                 local_fraction: 0.5,
                 neighbour_margin: 0.0,
                 rivals: false,
+                mirrors: false,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
@@ -1091,6 +1195,7 @@ mod tests {
                 local_fraction: 0.5,
                 neighbour_margin: 0.0,
                 rivals: false,
+                mirrors: false,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
@@ -1123,6 +1228,7 @@ mod tests {
                 local_fraction: 1.0,
                 neighbour_margin: 0.0,
                 rivals: false,
+                mirrors: false,
             },
             &mut rng,
         );
@@ -1205,6 +1311,94 @@ mod tests {
     }
 
     #[test]
+    fn mirror_pairs_lie_on_either_side_of_a_shared_face_at_the_same_fraction_of_each_class() {
+        let s = face_samples();
+        // the flocking classes of the paper library meet at their r_perc faces
+        assert!(!s.task_faces.is_empty());
+        for f in &s.task_faces {
+            let (lo, hi) = (&s.task_class_norm[f.lower], &s.task_class_norm[f.upper]);
+            assert_eq!(lo[f.feature].1, hi[f.feature].0);
+        }
+        let soft = SoftSampling {
+            virtual_fraction: 1.0,
+            margin: SoftMargin::Class,
+            local_fraction: 0.0,
+            neighbour_margin: 0.0,
+            rivals: false,
+            mirrors: true,
+        };
+        let batch = 256;
+        let b = s.step_batch(batch, soft, &mut ChaCha8Rng::seed_from_u64(4));
+        assert_eq!(b.mirror.len(), batch / MIRROR_PAIRS_DIVISOR);
+        assert_eq!(b.head.len(), 8 * batch + 4 * b.mirror.len());
+        let n = s.n_skills as u32;
+        let first_virtual_task = (b.env_used.len() + b.virtual_env + b.task_used.len()) as u32;
+        let task_from = (b.env_used.len() + b.virtual_env) as usize;
+        let n_fam = s.family_slots.len();
+        let point = |head: u32| -> Vec<f64> {
+            let row = head as usize - task_from;
+            b.task_inputs[row * s.task_dim + n_fam..(row + 1) * s.task_dim]
+                .iter()
+                .map(|&x| x as f64)
+                .collect()
+        };
+        for &r in &b.mirror {
+            let r = r as usize;
+            assert!(b.head[r..r + 4].iter().all(|&h| h >= first_virtual_task));
+            assert_eq!(
+                b.head[r],
+                b.head[r + 1],
+                "one point below the face, two skills"
+            );
+            assert_eq!(
+                b.head[r + 2],
+                b.head[r + 3],
+                "one point above the face, two skills"
+            );
+            assert_eq!(
+                (b.rel_w[r], b.rel_w[r + 1]),
+                (b.rel_w[r + 2], b.rel_w[r + 3])
+            );
+            let (a, c) = (b.rel_w[r] - n, b.rel_w[r + 1] - n);
+            let (ca, cc) = (
+                s.skill_task_class[a as usize],
+                s.skill_task_class[c as usize],
+            );
+            let f = s
+                .task_faces
+                .iter()
+                .find(|f| f.lower == ca && f.upper == cc)
+                .expect("the two skills' classes share a face");
+            assert_eq!(s.skill_env_class[a as usize], s.skill_env_class[c as usize]);
+            let slot = s.family_slots[f.family][f.feature];
+            let (below, above) = (point(b.head[r]), point(b.head[r + 2]));
+            assert!(
+                s.task_class_margin(&below, f.family, ca) < 1e-6,
+                "below is in the lower class"
+            );
+            assert!(
+                s.task_class_margin(&above, f.family, cc) < 1e-6,
+                "above is in the upper class"
+            );
+            let (lo, hi) = (
+                &s.task_class_norm[ca][f.feature],
+                &s.task_class_norm[cc][f.feature],
+            );
+            let face = lo.1;
+            let (u_below, u_above) = (
+                (face - below[slot]) / (lo.1 - lo.0),
+                (above[slot] - face) / (hi.1 - hi.0),
+            );
+            assert!((u_below - u_above).abs() < 1e-5 && u_below <= EDGE_BAND + 1e-6);
+            for (j, (x, y)) in below.iter().zip(&above).enumerate() {
+                if j != slot {
+                    assert_eq!(x, y, "the pair differs in the face's feature only");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn rival_rows_score_a_positive_next_to_another_class_with_that_classs_skill() {
         let s = face_samples();
         let soft = SoftSampling {
@@ -1213,6 +1407,7 @@ mod tests {
             local_fraction: 0.0,
             neighbour_margin: 0.0,
             rivals: true,
+            mirrors: false,
         };
         let batch = 256;
         let b = s.step_batch(batch, soft, &mut ChaCha8Rng::seed_from_u64(3));
@@ -1241,6 +1436,7 @@ mod tests {
             batch,
             SoftSampling {
                 rivals: false,
+                mirrors: false,
                 ..soft
             },
             &mut ChaCha8Rng::seed_from_u64(3),

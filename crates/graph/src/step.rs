@@ -272,6 +272,8 @@ pub struct LossSpec {
     pub select: f32,
     /// Weight of the rival hinge on the batch's rival rows.
     pub rival: f32,
+    /// Weight of the mirror loss on the batch's mirror pairs.
+    pub mirror: f32,
     pub orth_epsilon: f32,
     /// Backpropagate into the encoders (false: their gradients stay 0, for steps that update
     /// only the skill tables; the backward pass through the encoders is skipped).
@@ -622,6 +624,24 @@ pub fn loss_and_grad(
         rival /= count as f64;
     }
 
+    // The mirror loss: (D(below) + D(above))² with D = S_lower − S_upper, so the two skills'
+    // difference is odd about the face and its zero lies on it.
+    let mut mirror = 0.0f64;
+    if spec.mirror > 0.0 && !b.mirror.is_empty() {
+        let count = b.mirror.len() as f32;
+        for &r in &b.mirror {
+            let r = r as usize;
+            let sum = (s[r] - s[r + 1]) + (s[r + 2] - s[r + 3]);
+            mirror += (sum * sum) as f64;
+            let g = spec.mirror * 2.0 * sum / count;
+            g_s[r] += g;
+            g_s[r + 1] -= g;
+            g_s[r + 2] += g;
+            g_s[r + 3] -= g;
+        }
+        mirror /= count as f64;
+    }
+
     // Backward through the scores into entities and relations.
     let n_ent = e_rows + t_rows + n;
     ws.g_ent.clear();
@@ -730,6 +750,7 @@ pub fn loss_and_grad(
         + spec.score as f64 * (score + calibration)
         + spec.select as f64 * select
         + spec.rival as f64 * rival
+        + spec.mirror as f64 * mirror
         + spec.regular as f64 * (entity + orth);
     Losses {
         total,
@@ -740,6 +761,7 @@ pub fn loss_and_grad(
         entity,
         orth,
         rival,
+        mirror,
     }
 }
 

@@ -31,6 +31,11 @@ pub struct LossWeights {
     /// models stored before it existed).
     #[serde(default)]
     pub rival: f64,
+    /// Weight of the mirror loss (D(below) + D(above))², D the difference of two skills' task
+    /// scores at points mirrored across a face their classes share (0: no mirror pairs; 0 in
+    /// models stored before it existed).
+    #[serde(default)]
+    pub mirror: f64,
 }
 
 impl Default for LossWeights {
@@ -41,6 +46,7 @@ impl Default for LossWeights {
             regular: 0.5,
             select: 0.0,
             rival: 0.0,
+            mirror: 0.0,
         }
     }
 }
@@ -64,13 +70,22 @@ pub const SELECT_TARGET: f64 = 0.995;
 /// iterations, 64 in-class points per skill): 0 → 72.8 % of in-class points selected, 20 → 95.6 %,
 /// 60 → 98.5 %; from 40 on the blend at d_ref 0.6 turns into a refine after a retrain with an
 /// extreme skill (tests/paper_library.rs), the calibration between classes giving way
-/// (docs/decisions.md, "The select hinge").
-pub const CALIBRATED_SELECT_WEIGHT: f64 = 20.0;
+/// (docs/decisions.md, "The select hinge"). With the mirror loss it is 30: the mirror pairs pull
+/// both skills' scores next to a shared face a little below α_high (at 20, 73 level misses at
+/// seed 226), and 30 lifts them back without the refine at d_ref 0.6.
+pub const CALIBRATED_SELECT_WEIGHT: f64 = 30.0;
 /// The rival hinge asks a positive's own score to exceed the score of a nearby other class's
 /// skill by this much (docs/decisions.md, "The select hinge").
 pub const RIVAL_MARGIN: f64 = 0.005;
 /// Weight of the rival hinge in the `calibrated` preset (docs/decisions.md, "The select hinge").
 pub const CALIBRATED_RIVAL_WEIGHT: f64 = 5.0;
+/// Weight of the mirror loss in the `calibrated` preset. Two skills' task scores differ by a
+/// shallow ramp across the face their classes share (the calibration fits both to ≈ 1 there), so
+/// the ramp's zero, where the answer switches, wandered up to 4 % of a class width off the face;
+/// the mirror loss asks the ramp to be odd about the face. Measured with the select weight at 30
+/// over five seeds: 2 038–2 047 of 2 048 in-class points against 2 012–2 032 without
+/// (docs/decisions.md, "Mirror pairs across shared faces").
+pub const CALIBRATED_MIRROR_WEIGHT: f64 = 10.0;
 /// Share of entity samples drawn next to a class face in the `calibrated` preset: all of them
 /// (one feature within `samples::EDGE_BAND` of a face, the others uniform), so the class edges,
 /// where two classes meet, are as well covered as the interior.
@@ -168,6 +183,7 @@ impl LossPreset {
                 LossWeights {
                     select: CALIBRATED_SELECT_WEIGHT,
                     rival: CALIBRATED_RIVAL_WEIGHT,
+                    mirror: CALIBRATED_MIRROR_WEIGHT,
                     ..LossWeights::default()
                 },
                 DEFAULT_VIRTUAL_SOFT_FRACTION,
@@ -272,6 +288,7 @@ impl Default for TrainConfig {
             loss_weights: LossWeights {
                 select: CALIBRATED_SELECT_WEIGHT,
                 rival: CALIBRATED_RIVAL_WEIGHT,
+                mirror: CALIBRATED_MIRROR_WEIGHT,
                 ..LossWeights::default()
             },
             orth_epsilon: 1e-4,
@@ -391,6 +408,7 @@ impl TrainConfig {
             ("new_skill_learning_rate", self.new_skill_learning_rate),
             ("weight_decay", self.weight_decay),
             ("loss_weights.rival", self.loss_weights.rival),
+            ("loss_weights.mirror", self.loss_weights.mirror),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(GraphError::input(field, "must be a finite number ≥ 0"));
@@ -416,6 +434,9 @@ pub struct Losses {
     /// The rival hinge ReLU(S_rival − S_pos + RIVAL_MARGIN)² (0 when its weight is 0).
     #[serde(default)]
     pub rival: f64,
+    /// The mirror loss (D(below) + D(above))² over mirror pairs (0 when its weight is 0).
+    #[serde(default)]
+    pub mirror: f64,
 }
 
 impl Losses {
@@ -426,6 +447,7 @@ impl Losses {
         self.calibration += k * o.calibration;
         self.select += k * o.select;
         self.rival += k * o.rival;
+        self.mirror += k * o.mirror;
         self.entity += k * o.entity;
         self.orth += k * o.orth;
     }
@@ -594,6 +616,7 @@ fn run(
         regular: k.regular as f32,
         select: k.select as f32,
         rival: k.rival as f32,
+        mirror: k.mirror as f32,
         orth_epsilon: cfg.orth_epsilon as f32,
         encoder_grads: true,
     };
@@ -622,6 +645,7 @@ fn run(
         local_fraction: cfg.local_virtual_fraction,
         neighbour_margin: cfg.neighbour_margin,
         rivals: cfg.loss_weights.rival > 0.0,
+        mirrors: cfg.loss_weights.mirror > 0.0,
     };
     let first_lr = cfg.first_layer_lr_scale as f32;
     let first = params.first_layer_ranges().to_vec();
@@ -735,14 +759,14 @@ impl RunStats {
 }
 
 /// Writes the loss curve as CSV
-/// (`iteration,total,ranking,score,calibration,select,entity,orth,rival`).
+/// (`iteration,total,ranking,score,calibration,select,entity,orth,rival,mirror`).
 pub fn curve_csv(curve: &[CurvePoint]) -> String {
     let mut s =
-        String::from("iteration,total,ranking,score,calibration,select,entity,orth,rival\n");
+        String::from("iteration,total,ranking,score,calibration,select,entity,orth,rival,mirror\n");
     for c in curve {
         let l = &c.losses;
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{}\n",
             c.iteration,
             l.total,
             l.ranking,
@@ -751,7 +775,8 @@ pub fn curve_csv(curve: &[CurvePoint]) -> String {
             l.select,
             l.entity,
             l.orth,
-            l.rival
+            l.rival,
+            l.mirror
         ));
     }
     s
@@ -769,6 +794,7 @@ pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), Gr
     let (total, ranking, score) = (pick(|l| l.total), pick(|l| l.ranking), pick(|l| l.score));
     let (calibration, entity) = (pick(|l| l.calibration), pick(|l| l.entity));
     let (select, rival) = (pick(|l| l.select), pick(|l| l.rival));
+    let mirror = pick(|l| l.mirror);
     let named = [
         ("total", &total),
         ("ranking", &ranking),
@@ -776,6 +802,7 @@ pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), Gr
         ("calibration", &calibration),
         ("select", &select),
         ("rival", &rival),
+        ("mirror", &mirror),
         ("entity", &entity),
     ];
     let series: Vec<Series> = named
@@ -878,6 +905,17 @@ pub(crate) mod oracle {
                 .sqr()?
                 .mean_all()?
         };
+        // The mirror loss: per pair, rows (below, lower), (below, upper), (above, lower),
+        // (above, upper); the sum of the two differences squared.
+        let mirror = if b.mirror.is_empty() {
+            Tensor::zeros((), candle_core::DType::F32, dev)?
+        } else {
+            let row = |k: u32| -> Vec<u32> { b.mirror.iter().map(|&r| r + k).collect() };
+            let at = |k: u32| s.index_select(&idx(&row(k))?, 0);
+            ((at(0)? - at(1)?)? + (at(2)? - at(3)?)?)?
+                .sqr()?
+                .mean_all()?
+        };
         let ent = |x: &Tensor| (row_norms(x)? - 1.0)?.relu()?.mean_all();
         let entity = ((ent(&env_enc)? + ent(&task_enc)?)? + ent(p.skills.as_tensor())?)?;
         let w_hat = w_all.broadcast_div(&row_norms(&w_all)?.unsqueeze(1)?)?;
@@ -887,9 +925,10 @@ pub(crate) mod oracle {
             .relu()?
             .mean_all()?;
         let k = &cfg.loss_weights;
-        let total = (((((&ranking * k.ranking)? + ((&score + &calibration)? * k.score)?)?
+        let total = ((((((&ranking * k.ranking)? + ((&score + &calibration)? * k.score)?)?
             + (&select * k.select)?)?
             + (&rival * k.rival)?)?
+            + (&mirror * k.mirror)?)?
             + ((&entity + &orth)? * k.regular)?)?;
         let scalar = |t: &Tensor| t.to_scalar::<f32>().map(f64::from);
         let losses = Losses {
@@ -901,6 +940,7 @@ pub(crate) mod oracle {
             entity: scalar(&entity)?,
             orth: scalar(&orth)?,
             rival: scalar(&rival)?,
+            mirror: scalar(&mirror)?,
         };
         Ok((total, losses))
     }
@@ -943,6 +983,7 @@ pub(crate) mod oracle {
             let task = init_layers(samples.task_dim, &cfg.encoder, &mut rng);
             let tables = Tables::init(samples.n_skills, 16, &mut rng);
             let batch = samples.step_batch(24, soft, &mut rng);
+            assert_eq!(soft.mirrors, !batch.mirror.is_empty());
 
             let hand = Params::new(&env, &task, &tables, activation);
             let mut ws = Workspace::default();
@@ -953,6 +994,7 @@ pub(crate) mod oracle {
                 regular: k.regular as f32,
                 select: k.select as f32,
                 rival: k.rival as f32,
+                mirror: k.mirror as f32,
                 orth_epsilon: cfg.orth_epsilon as f32,
                 encoder_grads: true,
             };
@@ -989,6 +1031,7 @@ pub(crate) mod oracle {
                 ("entity", got.entity, want.entity),
                 ("orth", got.orth, want.orth),
                 ("rival", got.rival, want.rival),
+                ("mirror", got.mirror, want.mirror),
             ] {
                 assert!(
                     (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
@@ -1039,6 +1082,7 @@ pub(crate) mod oracle {
                 local_fraction: 0.5,
                 neighbour_margin: 0.0,
                 rivals: false,
+                mirrors: false,
             };
             let reference = SoftSampling {
                 virtual_fraction: 0.0,
@@ -1046,6 +1090,7 @@ pub(crate) mod oracle {
                 local_fraction: 0.0,
                 neighbour_margin: 0.0,
                 rivals: false,
+                mirrors: false,
             };
             check(Activation::Tanh, calibrated);
             check(Activation::LeakyRelu, reference);
@@ -1054,6 +1099,15 @@ pub(crate) mod oracle {
                 Activation::Tanh,
                 SoftSampling {
                     rivals: true,
+                    ..calibrated
+                },
+            );
+            // the mirror loss (weight 10 in the default), on the mirror pairs' rows
+            check(
+                Activation::Tanh,
+                SoftSampling {
+                    rivals: true,
+                    mirrors: true,
                     ..calibrated
                 },
             );

@@ -3,8 +3,8 @@
 use skillgraph_graph::encoder::{Activation, EncoderConfig};
 use skillgraph_graph::samples::SoftMargin;
 use skillgraph_graph::train::{
-    train, LossPreset, LossWeights, CALIBRATED_EDGE_SAMPLE_FRACTION, CALIBRATED_RIVAL_WEIGHT,
-    CALIBRATED_SELECT_WEIGHT,
+    train, LossPreset, LossWeights, CALIBRATED_EDGE_SAMPLE_FRACTION, CALIBRATED_MIRROR_WEIGHT,
+    CALIBRATED_RIVAL_WEIGHT, CALIBRATED_SELECT_WEIGHT,
 };
 use skillgraph_graph::{Library, TrainConfig};
 
@@ -32,6 +32,7 @@ fn presets_set_their_loss_and_are_recognised() {
             regular: 0.0,
             select: 0.0,
             rival: 0.0,
+            mirror: 0.0,
         }
     );
     assert_eq!(
@@ -46,6 +47,7 @@ fn presets_set_their_loss_and_are_recognised() {
         LossWeights {
             select: CALIBRATED_SELECT_WEIGHT,
             rival: CALIBRATED_RIVAL_WEIGHT,
+            mirror: CALIBRATED_MIRROR_WEIGHT,
             ..LossWeights::default()
         }
     );
@@ -87,16 +89,21 @@ fn the_hinge_acts_under_the_reference_and_paper_presets_and_calibration_under_th
         let regular: f64 = curve.iter().map(|c| c.losses.entity + c.losses.orth).sum();
         let select: f64 = curve.iter().map(|c| c.losses.select).sum();
         let rival: f64 = curve.iter().map(|c| c.losses.rival).sum();
+        let mirror: f64 = curve.iter().map(|c| c.losses.mirror).sum();
         match p {
             LossPreset::Calibrated => {
                 assert!(
-                    calibration > 0.0 && select > 0.0 && rival > 0.0,
+                    calibration > 0.0 && select > 0.0 && rival > 0.0 && mirror > 0.0,
                     "{p:?}: {curve:?}"
                 );
             }
             LossPreset::Reference | LossPreset::Paper => {
                 assert!(
-                    ranking > 0.0 && calibration == 0.0 && select == 0.0 && rival == 0.0,
+                    ranking > 0.0
+                        && calibration == 0.0
+                        && select == 0.0
+                        && rival == 0.0
+                        && mirror == 0.0,
                     "{p:?}: {curve:?}"
                 );
             }
