@@ -76,7 +76,8 @@ pub struct SampleLibrary {
 }
 
 /// A face two task classes of one family share: feature `feature` (family order) ends at the
-/// lower class where it starts at the upper one, and every other feature's ranges overlap.
+/// lower class where it starts at the upper one, and every other feature's ranges overlap over a
+/// positive length (or are one and the same value).
 #[derive(Clone, Debug)]
 struct TaskFace {
     family: usize,
@@ -536,6 +537,9 @@ impl SampleLibrary {
             RIVAL_REACH,
         );
         lib.task_faces = shared_faces(&lib.task_class_norm, &lib.task_class_family);
+        // a pair is scored by a skill of each class: faces of a class without skills give none
+        let (faces, skills) = (&mut lib.task_faces, &lib.task_class_skills);
+        faces.retain(|f| !skills[f.lower].is_empty() && !skills[f.upper].is_empty());
         lib
     }
 
@@ -980,9 +984,12 @@ fn shared_faces(boxes: &[Vec<(f64, f64)>], family: &[usize]) -> Vec<TaskFace> {
             }
             for k in 0..ba.len() {
                 let touch = ba[k].1 > ba[k].0 && bb[k].1 > bb[k].0 && ba[k].1 == bb[k].0;
-                let overlap = (0..ba.len())
-                    .filter(|&m| m != k)
-                    .all(|m| ba[m].0.max(bb[m].0) <= ba[m].1.min(bb[m].1));
+                // a range of positive length in common, or one fixed value (a corner or an
+                // edge where two boxes merely meet is no face)
+                let overlap = (0..ba.len()).filter(|&m| m != k).all(|m| {
+                    let (lo, hi) = (ba[m].0.max(bb[m].0), ba[m].1.min(bb[m].1));
+                    lo < hi || (ba[m].0 == ba[m].1 && ba[m] == bb[m])
+                });
                 if touch && overlap {
                     faces.push(TaskFace {
                         family: family[a],
@@ -1311,10 +1318,31 @@ mod tests {
     }
 
     #[test]
+    fn shared_faces_are_touching_ranges_in_one_feature_with_the_others_overlapping() {
+        let boxes = vec![
+            vec![(0.0, 0.5), (0.0, 1.0)], // 0
+            vec![(0.5, 1.0), (0.2, 0.8)], // 1: above 0 in feature 0
+            vec![(0.5, 1.0), (1.0, 1.5)], // 2: meets 0 at a corner only
+            vec![(0.6, 1.0), (0.0, 1.0)], // 3: a gap from 0; below 2 in feature 1
+            vec![(0.5, 1.0), (0.0, 1.0)], // 4: another family
+            vec![(0.5, 0.5), (0.0, 1.0)], // 5: a single value in feature 0 has no face there
+            vec![(0.0, 0.5), (0.3, 0.3)], // 6: family 2, feature 1 fixed at 0.3
+            vec![(0.5, 1.0), (0.3, 0.3)], // 7: above 6 in feature 0, the same fixed value
+        ];
+        let family = [0, 0, 0, 0, 1, 0, 2, 2];
+        let faces: Vec<(usize, usize, usize)> = shared_faces(&boxes, &family)
+            .iter()
+            .map(|f| (f.lower, f.upper, f.feature))
+            .collect();
+        assert_eq!(faces, vec![(0, 1, 0), (3, 2, 1), (6, 7, 0)]);
+    }
+
+    #[test]
     fn mirror_pairs_lie_on_either_side_of_a_shared_face_at_the_same_fraction_of_each_class() {
         let s = face_samples();
-        // the flocking classes of the paper library meet at their r_perc faces
-        assert!(!s.task_faces.is_empty());
+        // the flocking classes of the paper library meet at six r_perc faces (r_perc is feature 3)
+        assert_eq!(s.task_faces.len(), 6);
+        assert!(s.task_faces.iter().all(|f| f.feature == 3));
         for f in &s.task_faces {
             let (lo, hi) = (&s.task_class_norm[f.lower], &s.task_class_norm[f.upper]);
             assert_eq!(lo[f.feature].1, hi[f.feature].0);
