@@ -454,20 +454,11 @@ fn run_torch_peer(
 /// The largest difference between a score of the half-precision inference encoders and of the
 /// trained f32 weights, over 16 in-class points per skill (S, S_e and S_t of every skill).
 fn rounding_error(model: &GraphModel) -> f32 {
-    let points = crate::graph::quality::in_class_points(model.skills(), 16, 5);
-    let mut worst = 0.0f32;
-    for p in &points {
-        let half = model.score_raw(&p.env, p.family, &p.task);
-        let exact = model.score_raw_exact(&p.env, p.family, &p.task);
-        for (a, b) in [
-            (&half.total, &exact.total),
-            (&half.env, &exact.env),
-            (&half.task, &exact.task),
-        ] {
-            for (x, y) in a.iter().zip(b) {
-                worst = worst.max((x - y).abs());
-            }
-        }
-    }
-    worst
+    crate::graph::quality::in_class_points(model.skills(), 16, 5)
+        .iter()
+        .map(|p| {
+            let half = model.score_raw(&p.env, p.family, &p.task);
+            half.max_difference(&model.score_raw_exact(&p.env, p.family, &p.task))
+        })
+        .fold(0.0, f32::max)
 }

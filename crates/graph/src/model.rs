@@ -628,9 +628,41 @@ pub struct Scores {
     pub total: Vec<f32>,
 }
 
+impl Scores {
+    /// The largest difference between two scorings of the same skills (S, S_e and S_t alike).
+    pub fn max_difference(&self, other: &Scores) -> f32 {
+        [
+            (&self.total, &other.total),
+            (&self.env, &other.env),
+            (&self.task, &other.task),
+        ]
+        .into_iter()
+        .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
+        .fold(0.0, f32::max)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_difference_of_two_scorings_is_the_largest_over_all_three_scores() {
+        let a = Scores {
+            env: vec![0.5, 0.9],
+            task: vec![0.8, 0.7],
+            ids: None,
+            total: vec![0.4, 0.63],
+        };
+        let b = Scores {
+            env: vec![0.5, 0.8],
+            task: vec![0.85, 0.7],
+            ids: None,
+            total: vec![0.425, 0.56],
+        };
+        assert!((a.max_difference(&b) - 0.1).abs() < 1e-6);
+        assert_eq!(a.max_difference(&a), 0.0);
+    }
 
     fn quality(selected: usize, min_centre: f64) -> Quality {
         Quality {

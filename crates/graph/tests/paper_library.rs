@@ -278,15 +278,7 @@ fn half_precision_inference_scores_are_within_the_stated_bound_of_the_trained_we
         for (env, task) in [(&p.env, &p.task), (&env, &task)] {
             let half = model.score_raw(env, p.family, task);
             let exact = model.score_raw_exact(env, p.family, task);
-            for (a, b) in [
-                (&half.total, &exact.total),
-                (&half.env, &exact.env),
-                (&half.task, &exact.task),
-            ] {
-                for (x, y) in a.iter().zip(b) {
-                    worst = worst.max((x - y).abs());
-                }
-            }
+            worst = worst.max(half.max_difference(&exact));
             let top =
                 |s: &[f32]| (0..s.len()).max_by(|&a, &b| s[a].total_cmp(&s[b]).then(b.cmp(&a)));
             let (h, e) = (top(&half.total).unwrap(), top(&exact.total).unwrap());
