@@ -115,6 +115,10 @@ pub struct SoftSampling {
     /// Add `batch / MIRROR_PAIRS_DIVISOR` mirror pairs: two virtual task points mirrored across a
     /// face two task classes share, each scored by a skill of either class.
     pub mirrors: bool,
+    /// With mirror pairs: for each pair whose two skills share an environment class, a virtual
+    /// env point of that class scored by both (a twin pair), so their env scores can be held
+    /// equal and the face is decided by the task scores alone.
+    pub twins: bool,
 }
 
 /// A step with mirror pairs draws `batch / MIRROR_PAIRS_DIVISOR` of them (32 at batch 256: 64
@@ -170,6 +174,9 @@ pub struct StepBatch {
     /// Mirror pairs follow the rival rows: the first of each pair's four rows (below the face by
     /// the lower skill, by the upper skill, then above the face likewise).
     pub mirror: Vec<u32>,
+    /// Twin pairs, among the mirror pairs' rows: the first of two rows scoring one virtual env
+    /// point of the pair's shared environment class by the lower skill, then by the upper one.
+    pub twin: Vec<u32>,
 }
 
 impl StepBatch {
@@ -717,7 +724,7 @@ impl SampleLibrary {
         let mut soft_margin = Vec::with_capacity(2 * batch);
         let mut soft_virtual = Vec::with_capacity(2 * batch);
         let pool = (batch / VIRTUAL_POOL_DIVISOR).max(1);
-        let (venv, mut vtask): (Vec<Vec<f64>>, Vec<VirtualTask>) = if virtual_fraction > 0.0 {
+        let (mut venv, mut vtask): (Vec<Vec<f64>>, Vec<VirtualTask>) = if virtual_fraction > 0.0 {
             (
                 (0..pool).map(|_| self.virtual_env(rng)).collect(),
                 (0..pool).map(|_| self.virtual_task(rng)).collect(),
@@ -859,10 +866,10 @@ impl SampleLibrary {
 
         // Mirror pairs: two virtual task points at the same distance on either side of a shared
         // face (the same fraction of each class's width), each scored by a skill of either class.
-        let mut mirror = Vec::new();
+        let (mut mirror, mut twin) = (Vec::new(), Vec::new());
         if soft.mirrors && !self.task_faces.is_empty() {
-            let first = 8 * batch + rival_anchor.len();
-            for i in 0..(batch / MIRROR_PAIRS_DIVISOR).max(1) {
+            let mut row = (8 * batch + rival_anchor.len()) as u32;
+            for _ in 0..(batch / MIRROR_PAIRS_DIVISOR).max(1) {
                 let f = &self.task_faces[rng.random_range(0..self.task_faces.len())];
                 let (lo_box, hi_box) = (
                     &self.task_class_norm[f.lower],
@@ -902,7 +909,22 @@ impl SampleLibrary {
                 for (pt, sk) in [(k, sa), (k, sb), (k + 1, sa), (k + 1, sb)] {
                     push(Ent::VirtualTask(pt), n + sk, n + sk, Ent::Skill(sk));
                 }
-                mirror.push((first + 4 * i) as u32);
+                mirror.push(row);
+                row += 4;
+                let class = self.skill_env_class[sa as usize];
+                if soft.twins && self.skill_env_class[sb as usize] == class {
+                    let k = venv.len() as u32;
+                    venv.push(draw_sample(
+                        rng,
+                        &self.env_class_norm[class],
+                        self.edge_fraction,
+                    ));
+                    for sk in [sa, sb] {
+                        push(Ent::VirtualEnv(k), sk, sk, Ent::Skill(sk));
+                    }
+                    twin.push(row);
+                    row += 2;
+                }
             }
         }
 
@@ -970,6 +992,7 @@ impl SampleLibrary {
             soft_virtual,
             rival_anchor,
             mirror,
+            twin,
         }
     }
 }
@@ -1081,6 +1104,7 @@ mod tests {
                 neighbour_margin: 0.0,
                 rivals: false,
                 mirrors: false,
+                twins: false,
             },
             &mut ChaCha8Rng::seed_from_u64(1),
         );
@@ -1147,6 +1171,7 @@ mod tests {
                 neighbour_margin: 0.0,
                 rivals: false,
                 mirrors: false,
+                twins: false,
             },
             &mut ChaCha8Rng::seed_from_u64(3),
         );
@@ -1191,6 +1216,7 @@ mod tests {
                 neighbour_margin: 0.0,
                 rivals: false,
                 mirrors: false,
+                twins: false,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
@@ -1203,6 +1229,7 @@ mod tests {
                 neighbour_margin: 0.0,
                 rivals: false,
                 mirrors: false,
+                twins: false,
             },
             &mut ChaCha8Rng::seed_from_u64(9),
         );
@@ -1236,6 +1263,7 @@ mod tests {
                 neighbour_margin: 0.0,
                 rivals: false,
                 mirrors: false,
+                twins: false,
             },
             &mut rng,
         );
@@ -1354,6 +1382,7 @@ mod tests {
             neighbour_margin: 0.0,
             rivals: false,
             mirrors: true,
+            twins: false,
         };
         let batch = 256;
         let b = s.step_batch(batch, soft, &mut ChaCha8Rng::seed_from_u64(4));
@@ -1427,6 +1456,63 @@ mod tests {
     }
 
     #[test]
+    fn twin_rows_score_one_env_point_of_a_mirror_pairs_shared_class_by_both_skills() {
+        let s = face_samples();
+        let soft = SoftSampling {
+            virtual_fraction: 1.0,
+            margin: SoftMargin::Class,
+            local_fraction: 0.0,
+            neighbour_margin: 0.0,
+            rivals: false,
+            mirrors: true,
+            twins: true,
+        };
+        let batch = 256;
+        let b = s.step_batch(batch, soft, &mut ChaCha8Rng::seed_from_u64(4));
+        // every mirror pair of the paper library has two skills of one environment class
+        assert_eq!(b.twin.len(), b.mirror.len());
+        assert_eq!(
+            b.head.len(),
+            8 * batch + 4 * b.mirror.len() + 2 * b.twin.len()
+        );
+        let n = s.n_skills as u32;
+        let (first_virtual, end_virtual) = (b.env_used.len(), b.env_used.len() + b.virtual_env);
+        for (&m, &t) in b.mirror.iter().zip(&b.twin) {
+            let (m, t) = (m as usize, t as usize);
+            assert_eq!(t, m + 4, "a pair's twin rows follow its mirror rows");
+            assert_eq!(b.head[t], b.head[t + 1], "one env point, two skills");
+            let h = b.head[t] as usize;
+            assert!((first_virtual..end_virtual).contains(&h), "a virtual env point");
+            let (a, c) = (b.rel_w[t], b.rel_w[t + 1]);
+            assert!(a < n && c < n, "env relations");
+            assert_eq!((b.rel_d[t], b.rel_d[t + 1]), (a, c));
+            assert_eq!((b.tail[t], b.tail[t + 1]), (b.tail[m], b.tail[m + 1]));
+            assert_eq!((a + n, c + n), (b.rel_w[m], b.rel_w[m + 1]));
+            let class = s.skill_env_class[a as usize];
+            assert_eq!(class, s.skill_env_class[c as usize]);
+            let point: Vec<f64> = b.env_inputs[h * s.env_dim..(h + 1) * s.env_dim]
+                .iter()
+                .map(|&x| x as f64)
+                .collect();
+            assert!(
+                s.env_class_margin(&point, class) < 1e-6,
+                "the point lies in the shared class"
+            );
+        }
+        // without the twin loss no twin rows are drawn
+        let b = s.step_batch(
+            batch,
+            SoftSampling {
+                twins: false,
+                ..soft
+            },
+            &mut ChaCha8Rng::seed_from_u64(4),
+        );
+        assert!(b.twin.is_empty());
+        assert_eq!(b.head.len(), 8 * batch + 4 * b.mirror.len());
+    }
+
+    #[test]
     fn rival_rows_score_a_positive_next_to_another_class_with_that_classs_skill() {
         let s = face_samples();
         let soft = SoftSampling {
@@ -1436,6 +1522,7 @@ mod tests {
             neighbour_margin: 0.0,
             rivals: true,
             mirrors: false,
+            twins: false,
         };
         let batch = 256;
         let b = s.step_batch(batch, soft, &mut ChaCha8Rng::seed_from_u64(3));
@@ -1465,6 +1552,7 @@ mod tests {
             SoftSampling {
                 rivals: false,
                 mirrors: false,
+                twins: false,
                 ..soft
             },
             &mut ChaCha8Rng::seed_from_u64(3),

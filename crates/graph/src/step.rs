@@ -274,6 +274,8 @@ pub struct LossSpec {
     pub rival: f32,
     /// Weight of the mirror loss on the batch's mirror pairs.
     pub mirror: f32,
+    /// Weight of the twin loss on the batch's twin pairs.
+    pub twin: f32,
     pub orth_epsilon: f32,
     /// Backpropagate into the encoders (false: their gradients stay 0, for steps that update
     /// only the skill tables; the backward pass through the encoders is skipped).
@@ -641,6 +643,20 @@ pub fn loss_and_grad(
         }
         mirror /= count as f64;
     }
+    // The twin loss: (S_e,lower − S_e,upper)² at an env point of the class both skills share.
+    let mut twin = 0.0f64;
+    if spec.twin > 0.0 && !b.twin.is_empty() {
+        let count = b.twin.len() as f32;
+        for &r in &b.twin {
+            let r = r as usize;
+            let diff = s[r] - s[r + 1];
+            twin += (diff * diff) as f64;
+            let g = spec.twin * 2.0 * diff / count;
+            g_s[r] += g;
+            g_s[r + 1] -= g;
+        }
+        twin /= count as f64;
+    }
 
     // Backward through the scores into entities and relations.
     let n_ent = e_rows + t_rows + n;
@@ -751,6 +767,7 @@ pub fn loss_and_grad(
         + spec.select as f64 * select
         + spec.rival as f64 * rival
         + spec.mirror as f64 * mirror
+        + spec.twin as f64 * twin
         + spec.regular as f64 * (entity + orth);
     Losses {
         total,
@@ -762,6 +779,7 @@ pub fn loss_and_grad(
         orth,
         rival,
         mirror,
+        twin,
     }
 }
 

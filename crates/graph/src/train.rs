@@ -36,6 +36,11 @@ pub struct LossWeights {
     /// models stored before it existed).
     #[serde(default)]
     pub mirror: f64,
+    /// Weight of the twin loss (S_e,lower − S_e,upper)²: a mirror pair's two skills, where they
+    /// share an environment class, scored at an env point of it (0: no twin rows; 0 in models
+    /// stored before it existed).
+    #[serde(default)]
+    pub twin: f64,
 }
 
 impl Default for LossWeights {
@@ -47,6 +52,7 @@ impl Default for LossWeights {
             select: 0.0,
             rival: 0.0,
             mirror: 0.0,
+            twin: 0.0,
         }
     }
 }
@@ -70,10 +76,11 @@ pub const SELECT_TARGET: f64 = 0.995;
 /// iterations, 64 in-class points per skill): 0 → 72.8 % of in-class points selected, 20 → 95.6 %,
 /// 60 → 98.5 %; from 40 on the blend at d_ref 0.6 turns into a refine after a retrain with an
 /// extreme skill (tests/paper_library.rs), the calibration between classes giving way
-/// (docs/decisions.md, "The select hinge"). With the mirror loss it is 30: the mirror pairs pull
-/// both skills' scores next to a shared face a little below α_high (at 20, 73 level misses at
-/// seed 226), and 30 lifts them back without the refine at d_ref 0.6.
-pub const CALIBRATED_SELECT_WEIGHT: f64 = 30.0;
+/// (docs/decisions.md, "The select hinge"). With the mirror and twin losses it is 45: they pull
+/// the scores next to a shared face and in the corners of a class a little below α_high (at 30
+/// with twin 300, 17–38 level misses at seeds 1 and 228), and 45 lifts them back without the
+/// refine at d_ref 0.6.
+pub const CALIBRATED_SELECT_WEIGHT: f64 = 45.0;
 /// The rival hinge asks a positive's own score to exceed the score of a nearby other class's
 /// skill by this much (docs/decisions.md, "The select hinge").
 pub const RIVAL_MARGIN: f64 = 0.005;
@@ -82,10 +89,18 @@ pub const CALIBRATED_RIVAL_WEIGHT: f64 = 5.0;
 /// Weight of the mirror loss in the `calibrated` preset. Two skills' task scores differ by a
 /// shallow ramp across the face their classes share (the calibration fits both to ≈ 1 there), so
 /// the ramp's zero, where the answer switches, wandered up to 4 % of a class width off the face;
-/// the mirror loss asks the ramp to be odd about the face. Measured with the select weight at 30
-/// over five seeds: 2 038–2 047 of 2 048 in-class points against 2 012–2 032 without
-/// (docs/decisions.md, "Mirror pairs across shared faces").
-pub const CALIBRATED_MIRROR_WEIGHT: f64 = 10.0;
+/// the mirror loss asks the ramp to be odd about the face. 10 with select 30, and 30 with the twin
+/// loss and select 45; at 100 most points next to a face fall below α_high (docs/decisions.md,
+/// "Mirror pairs across shared faces").
+pub const CALIBRATED_MIRROR_WEIGHT: f64 = 30.0;
+/// Weight of the twin loss in the `calibrated` preset. Two skills of one environment class whose
+/// task classes share a face scored that class's env points up to 0.0014 apart, more than their
+/// task scores differ within 1 % of a class width of the face, so the env score decided such
+/// points. Measured over five seeds × three sets of 2 048 in-class points (mirror 30, select 45):
+/// 24 misses in all, against 106 without the twin loss and its weights (mirror 10, select 30);
+/// at 10 000 the env scores collapse (docs/decisions.md, "Twin pairs: one env score per
+/// environment class").
+pub const CALIBRATED_TWIN_WEIGHT: f64 = 300.0;
 /// Share of entity samples drawn next to a class face in the `calibrated` preset: all of them
 /// (one feature within `samples::EDGE_BAND` of a face, the others uniform), so the class edges,
 /// where two classes meet, are as well covered as the interior.
@@ -184,6 +199,7 @@ impl LossPreset {
                     select: CALIBRATED_SELECT_WEIGHT,
                     rival: CALIBRATED_RIVAL_WEIGHT,
                     mirror: CALIBRATED_MIRROR_WEIGHT,
+                    twin: CALIBRATED_TWIN_WEIGHT,
                     ..LossWeights::default()
                 },
                 DEFAULT_VIRTUAL_SOFT_FRACTION,
@@ -289,6 +305,7 @@ impl Default for TrainConfig {
                 select: CALIBRATED_SELECT_WEIGHT,
                 rival: CALIBRATED_RIVAL_WEIGHT,
                 mirror: CALIBRATED_MIRROR_WEIGHT,
+                twin: CALIBRATED_TWIN_WEIGHT,
                 ..LossWeights::default()
             },
             orth_epsilon: 1e-4,
@@ -409,6 +426,7 @@ impl TrainConfig {
             ("weight_decay", self.weight_decay),
             ("loss_weights.rival", self.loss_weights.rival),
             ("loss_weights.mirror", self.loss_weights.mirror),
+            ("loss_weights.twin", self.loss_weights.twin),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(GraphError::input(field, "must be a finite number ≥ 0"));
@@ -437,6 +455,9 @@ pub struct Losses {
     /// The mirror loss (D(below) + D(above))² over mirror pairs (0 when its weight is 0).
     #[serde(default)]
     pub mirror: f64,
+    /// The twin loss (S_e,lower − S_e,upper)² over twin pairs (0 when its weight is 0).
+    #[serde(default)]
+    pub twin: f64,
 }
 
 impl Losses {
@@ -448,6 +469,7 @@ impl Losses {
         self.select += k * o.select;
         self.rival += k * o.rival;
         self.mirror += k * o.mirror;
+        self.twin += k * o.twin;
         self.entity += k * o.entity;
         self.orth += k * o.orth;
     }
@@ -617,6 +639,7 @@ fn run(
         select: k.select as f32,
         rival: k.rival as f32,
         mirror: k.mirror as f32,
+        twin: k.twin as f32,
         orth_epsilon: cfg.orth_epsilon as f32,
         encoder_grads: true,
     };
@@ -646,6 +669,7 @@ fn run(
         neighbour_margin: cfg.neighbour_margin,
         rivals: cfg.loss_weights.rival > 0.0,
         mirrors: cfg.loss_weights.mirror > 0.0,
+        twins: cfg.loss_weights.mirror > 0.0 && cfg.loss_weights.twin > 0.0,
     };
     let first_lr = cfg.first_layer_lr_scale as f32;
     let first = params.first_layer_ranges().to_vec();
@@ -759,14 +783,15 @@ impl RunStats {
 }
 
 /// Writes the loss curve as CSV
-/// (`iteration,total,ranking,score,calibration,select,entity,orth,rival,mirror`).
+/// (`iteration,total,ranking,score,calibration,select,entity,orth,rival,mirror,twin`).
 pub fn curve_csv(curve: &[CurvePoint]) -> String {
-    let mut s =
-        String::from("iteration,total,ranking,score,calibration,select,entity,orth,rival,mirror\n");
+    let mut s = String::from(
+        "iteration,total,ranking,score,calibration,select,entity,orth,rival,mirror,twin\n",
+    );
     for c in curve {
         let l = &c.losses;
         s.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{}\n",
             c.iteration,
             l.total,
             l.ranking,
@@ -776,7 +801,8 @@ pub fn curve_csv(curve: &[CurvePoint]) -> String {
             l.entity,
             l.orth,
             l.rival,
-            l.mirror
+            l.mirror,
+            l.twin
         ));
     }
     s
@@ -794,7 +820,7 @@ pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), Gr
     let (total, ranking, score) = (pick(|l| l.total), pick(|l| l.ranking), pick(|l| l.score));
     let (calibration, entity) = (pick(|l| l.calibration), pick(|l| l.entity));
     let (select, rival) = (pick(|l| l.select), pick(|l| l.rival));
-    let mirror = pick(|l| l.mirror);
+    let (mirror, twin) = (pick(|l| l.mirror), pick(|l| l.twin));
     let named = [
         ("total", &total),
         ("ranking", &ranking),
@@ -803,6 +829,7 @@ pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), Gr
         ("select", &select),
         ("rival", &rival),
         ("mirror", &mirror),
+        ("twin", &twin),
         ("entity", &entity),
     ];
     let series: Vec<Series> = named
@@ -916,6 +943,15 @@ pub(crate) mod oracle {
                 .sqr()?
                 .mean_all()?
         };
+        // The twin loss: per pair, an env point of the shared class by the lower, then the upper
+        // skill; the difference squared.
+        let twin = if b.twin.is_empty() {
+            Tensor::zeros((), candle_core::DType::F32, dev)?
+        } else {
+            let row = |k: u32| -> Vec<u32> { b.twin.iter().map(|&r| r + k).collect() };
+            let at = |k: u32| s.index_select(&idx(&row(k))?, 0);
+            (at(0)? - at(1)?)?.sqr()?.mean_all()?
+        };
         let ent = |x: &Tensor| (row_norms(x)? - 1.0)?.relu()?.mean_all();
         let entity = ((ent(&env_enc)? + ent(&task_enc)?)? + ent(p.skills.as_tensor())?)?;
         let w_hat = w_all.broadcast_div(&row_norms(&w_all)?.unsqueeze(1)?)?;
@@ -925,10 +961,12 @@ pub(crate) mod oracle {
             .relu()?
             .mean_all()?;
         let k = &cfg.loss_weights;
-        let total = ((((((&ranking * k.ranking)? + ((&score + &calibration)? * k.score)?)?
+        let total = (((((((&ranking * k.ranking)?
+            + ((&score + &calibration)? * k.score)?)?
             + (&select * k.select)?)?
             + (&rival * k.rival)?)?
             + (&mirror * k.mirror)?)?
+            + (&twin * k.twin)?)?
             + ((&entity + &orth)? * k.regular)?)?;
         let scalar = |t: &Tensor| t.to_scalar::<f32>().map(f64::from);
         let losses = Losses {
@@ -941,6 +979,7 @@ pub(crate) mod oracle {
             orth: scalar(&orth)?,
             rival: scalar(&rival)?,
             mirror: scalar(&mirror)?,
+            twin: scalar(&twin)?,
         };
         Ok((total, losses))
     }
@@ -984,6 +1023,7 @@ pub(crate) mod oracle {
             let tables = Tables::init(samples.n_skills, 16, &mut rng);
             let batch = samples.step_batch(24, soft, &mut rng);
             assert_eq!(soft.mirrors, !batch.mirror.is_empty());
+            assert_eq!(soft.twins, !batch.twin.is_empty());
 
             let hand = Params::new(&env, &task, &tables, activation);
             let mut ws = Workspace::default();
@@ -995,6 +1035,7 @@ pub(crate) mod oracle {
                 select: k.select as f32,
                 rival: k.rival as f32,
                 mirror: k.mirror as f32,
+                twin: k.twin as f32,
                 orth_epsilon: cfg.orth_epsilon as f32,
                 encoder_grads: true,
             };
@@ -1032,6 +1073,7 @@ pub(crate) mod oracle {
                 ("orth", got.orth, want.orth),
                 ("rival", got.rival, want.rival),
                 ("mirror", got.mirror, want.mirror),
+                ("twin", got.twin, want.twin),
             ] {
                 assert!(
                     (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
@@ -1083,6 +1125,7 @@ pub(crate) mod oracle {
                 neighbour_margin: 0.0,
                 rivals: false,
                 mirrors: false,
+                twins: false,
             };
             let reference = SoftSampling {
                 virtual_fraction: 0.0,
@@ -1091,6 +1134,7 @@ pub(crate) mod oracle {
                 neighbour_margin: 0.0,
                 rivals: false,
                 mirrors: false,
+                twins: false,
             };
             check(Activation::Tanh, calibrated);
             check(Activation::LeakyRelu, reference);
@@ -1108,6 +1152,16 @@ pub(crate) mod oracle {
                 SoftSampling {
                     rivals: true,
                     mirrors: true,
+                    ..calibrated
+                },
+            );
+            // with the twin loss (weight 10 in the default) on the twin pairs' rows
+            check(
+                Activation::Tanh,
+                SoftSampling {
+                    rivals: true,
+                    mirrors: true,
+                    twins: true,
                     ..calibrated
                 },
             );

@@ -51,11 +51,12 @@ fn losses_decrease_during_training() {
 
 /// Random points inside every skill's classes (64 per skill: the centre, two points 2 % inside
 /// each class edge per varying feature, the rest uniform; a seed other than the model's own
-/// quality points) must be answered `select` with that skill. Measured: 2 042 of 2 048 (99.7 %);
-/// before the mirror pairs 2 030. The misses lie within 5 % of a class width from an r_perc edge
-/// their class shares with the next class, where the two skills score within 0.015 of each other
-/// at ≥ 0.94, or next to a class edge with the own skill first just under α_high
-/// (docs/decisions.md, "Mirror pairs across shared faces"). The bars pin that level.
+/// quality points) must be answered `select` with that skill. Measured: 2 046 of 2 048 (99.9 %);
+/// 2 042 before the twin pairs, 2 030 before the mirror pairs. The misses lie within 5 % of a
+/// class width from an r_perc edge their class shares with the next class, where the two skills
+/// score within 0.015 of each other at ≥ 0.94, or next to a class edge with the own skill first
+/// just under α_high (docs/decisions.md, "Twin pairs: one env score per environment class").
+/// The bars pin that level.
 #[test]
 fn random_in_class_points_select_their_skill_except_next_to_a_class_edge() {
     use skillgraph_graph::quality::in_class_points;
@@ -106,7 +107,7 @@ fn random_in_class_points_select_their_skill_except_next_to_a_class_edge() {
     }
     eprintln!("in-class points selected: {selected} of {}", points.len());
     assert!(
-        selected as f64 >= 0.995 * points.len() as f64,
+        selected as f64 >= 0.998 * points.len() as f64,
         "{selected} of {} selected",
         points.len()
     );

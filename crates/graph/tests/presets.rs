@@ -4,7 +4,7 @@ use skillgraph_graph::encoder::{Activation, EncoderConfig};
 use skillgraph_graph::samples::SoftMargin;
 use skillgraph_graph::train::{
     train, LossPreset, LossWeights, CALIBRATED_EDGE_SAMPLE_FRACTION, CALIBRATED_MIRROR_WEIGHT,
-    CALIBRATED_RIVAL_WEIGHT, CALIBRATED_SELECT_WEIGHT,
+    CALIBRATED_RIVAL_WEIGHT, CALIBRATED_SELECT_WEIGHT, CALIBRATED_TWIN_WEIGHT,
 };
 use skillgraph_graph::{Library, TrainConfig};
 
@@ -33,6 +33,7 @@ fn presets_set_their_loss_and_are_recognised() {
             select: 0.0,
             rival: 0.0,
             mirror: 0.0,
+            twin: 0.0,
         }
     );
     assert_eq!(
@@ -48,6 +49,7 @@ fn presets_set_their_loss_and_are_recognised() {
             select: CALIBRATED_SELECT_WEIGHT,
             rival: CALIBRATED_RIVAL_WEIGHT,
             mirror: CALIBRATED_MIRROR_WEIGHT,
+            twin: CALIBRATED_TWIN_WEIGHT,
             ..LossWeights::default()
         }
     );
@@ -90,10 +92,11 @@ fn the_hinge_acts_under_the_reference_and_paper_presets_and_calibration_under_th
         let select: f64 = curve.iter().map(|c| c.losses.select).sum();
         let rival: f64 = curve.iter().map(|c| c.losses.rival).sum();
         let mirror: f64 = curve.iter().map(|c| c.losses.mirror).sum();
+        let twin: f64 = curve.iter().map(|c| c.losses.twin).sum();
         match p {
             LossPreset::Calibrated => {
                 assert!(
-                    calibration > 0.0 && select > 0.0 && rival > 0.0 && mirror > 0.0,
+                    calibration > 0.0 && select > 0.0 && rival > 0.0 && mirror > 0.0 && twin > 0.0,
                     "{p:?}: {curve:?}"
                 );
             }
@@ -103,7 +106,8 @@ fn the_hinge_acts_under_the_reference_and_paper_presets_and_calibration_under_th
                         && calibration == 0.0
                         && select == 0.0
                         && rival == 0.0
-                        && mirror == 0.0,
+                        && mirror == 0.0
+                        && twin == 0.0,
                     "{p:?}: {curve:?}"
                 );
             }
