@@ -36,8 +36,11 @@ fn trained_green_team_outscores_the_untrained_one() {
     config.maddpg.batch_size = 128;
     config.buffer_capacity = 50_000;
     config.seed = 1;
+    // 20 evaluation episodes: with 5, one episode's spread (±0.2 per step) moves the untrained
+    // mean by as much as the margin, and the verdict depended on the CPU's rounding (the same run
+    // gave 0.79 vs 0.59 on an AVX2 machine; 0.79 vs 0.51 over 20 episodes).
     let eval = EvalConfig {
-        episodes: 5,
+        episodes: 20,
         ..EvalConfig::default()
     };
     let mut trainer = Trainer::new(sim.clone(), config).unwrap();
