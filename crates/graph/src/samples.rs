@@ -1482,7 +1482,10 @@ mod tests {
             assert_eq!(t, m + 4, "a pair's twin rows follow its mirror rows");
             assert_eq!(b.head[t], b.head[t + 1], "one env point, two skills");
             let h = b.head[t] as usize;
-            assert!((first_virtual..end_virtual).contains(&h), "a virtual env point");
+            assert!(
+                (first_virtual..end_virtual).contains(&h),
+                "a virtual env point"
+            );
             let (a, c) = (b.rel_w[t], b.rel_w[t + 1]);
             assert!(a < n && c < n, "env relations");
             assert_eq!((b.rel_d[t], b.rel_d[t + 1]), (a, c));

@@ -84,7 +84,7 @@ impl Dense {
         (&mut self.weight, &mut self.bias)
     }
 
-    /// `Wᵀ` as a row-major `in × out` matrix, the layout of [`row_product_half`].
+    /// `Wᵀ` as a row-major `in × out` matrix, the layout [`HalfMatrix::pack`] reads.
     pub fn transposed_weight(&self) -> Vec<f32> {
         let mut t = vec![0.0; self.weight.len()];
         for o in 0..self.out_dim {
@@ -133,105 +133,214 @@ pub fn half_value(bits: u16) -> f32 {
     half::f16::from_bits(bits).to_f32()
 }
 
-/// `y += Σ_i x_i · W[i, :]` for a row-major `in × out` matrix `w` of half-precision weights
-/// (binary16 bits; a layer's [`Dense::transposed_weight`] rounded by [`half_bits`]). A single row
-/// reads every weight once, so the product is bound by how fast weights arrive and are widened:
-/// half precision halves the bytes (the paper shape's two encoders, 1.2 MB in f32, fit a 1 MB L2
-/// cache), and a fused multiply-add per weight leaves the adder pipes to the widening. Outputs are
-/// taken in blocks held in registers across all inputs; every output sums `x_i · w_i` in input
-/// order with one fused multiply-add each, on every path (AVX-512, AVX2 + FMA + F16C, portable
-/// `mul_add`), so the result is the same bit for bit whatever the path or block. Panics unless `w`
-/// is `x.len() × y.len()`.
-pub fn row_product_half(x: &[f32], w: &[u16], y: &mut [f32]) {
-    let out = y.len();
-    assert_eq!(
-        Some(w.len()),
-        x.len().checked_mul(out),
-        "row_product_half: weights are not in × out"
-    );
-    #[allow(unused_mut)]
-    let mut o = 0;
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("fma")
-        {
-            // SAFETY: the CPU has AVX-512F (which includes the 16-wide half → f32 conversion) and FMA.
-            o = unsafe { half_x86::blocks_avx512(x, w, out, y) };
-        } else if std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
-            && std::arch::is_x86_feature_detected!("f16c")
-        {
-            // SAFETY: the CPU has AVX2, FMA and F16C.
-            o = unsafe { half_x86::blocks_avx2(x, w, out, y) };
-        }
-    }
-    half_tail(x, w, o, y);
+/// The vector unit a [`HalfMatrix`] is packed for: its block widths and its kernel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HalfPath {
+    /// 16 outputs per register (AVX-512F, which widens 16 halves per instruction, and FMA).
+    Avx512,
+    /// 8 outputs per register (AVX2 with FMA and F16C).
+    Avx2,
+    /// `f32::mul_add` per weight.
+    Portable,
 }
 
-/// Outputs `o..` of [`row_product_half`], in portable code.
-fn half_tail(x: &[f32], w: &[u16], o: usize, y: &mut [f32]) {
-    let out = y.len();
-    for (xi, wrow) in x.iter().zip(w.chunks_exact(out)) {
-        for (yo, wv) in y[o..].iter_mut().zip(&wrow[o..]) {
+impl HalfPath {
+    /// The best path this CPU runs.
+    pub fn detect() -> HalfPath {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx512f") && has!("fma") {
+                return HalfPath::Avx512;
+            }
+            if has!("avx2") && has!("fma") && has!("f16c") {
+                return HalfPath::Avx2;
+            }
+        }
+        HalfPath::Portable
+    }
+
+    /// Whether this CPU runs the path.
+    pub fn available(self) -> bool {
+        match (self, HalfPath::detect()) {
+            (HalfPath::Portable, _) | (HalfPath::Avx2, HalfPath::Avx2 | HalfPath::Avx512) => true,
+            (HalfPath::Avx512, d) => d == HalfPath::Avx512,
+            (HalfPath::Avx2, HalfPath::Portable) => false,
+        }
+    }
+
+    /// Output block widths, widest first: as many of the first as fit, then one of each of the
+    /// others where it fits (a narrow block is one chain of dependent additions per register, so
+    /// what is left after the widest blocks takes one block of each smaller width); outputs after
+    /// the last block are one portable block. 256 outputs are 16 of AVX-512's 32 registers, and
+    /// the graph's embedding width is 96.
+    fn widths(self) -> &'static [usize] {
+        match self {
+            HalfPath::Avx512 => &[256, 128, 96, 64, 32, 16],
+            HalfPath::Avx2 => &[64, 32, 16, 8],
+            HalfPath::Portable => &[],
+        }
+    }
+}
+
+/// A row-major `in × out` matrix of half-precision weights (binary16 bits: a layer's
+/// [`Dense::transposed_weight`] rounded by [`half_bits`]), packed for the single-row product
+/// `y += Σ_i x_i · W[i, :]`. A single row reads every weight once, so the product is bound by how
+/// fast weights arrive and are widened: half precision halves the bytes, a fused multiply-add per
+/// weight leaves the adder pipes to the widening, and the packing makes one product read the
+/// matrix front to back. The outputs are cut into blocks held in registers across all inputs
+/// ([`HalfPath`]'s widths), and each block's weights are stored input by input, contiguous: read in
+/// place from a row-major matrix, a block of 64 outputs of a 256-wide layer takes 128 bytes from
+/// every 512, and the prefetcher fell behind once the weights left L2 (measured on a 512 KiB-L2
+/// AVX2 core: 3.6–4.8 against 2.0–2.3 µs per 256 × 256 product). Every output sums `x_i · w_i` in
+/// input order with one fused multiply-add each, on every path, so the result is the same bit for
+/// bit whatever the path or block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HalfMatrix {
+    n_in: usize,
+    n_out: usize,
+    path: HalfPath,
+    /// `(first output, width)` of each block, in order; the blocks cover the outputs.
+    blocks: Vec<(usize, usize)>,
+    /// Block after block, each `n_in × width`, input-major.
+    data: Vec<u16>,
+}
+
+impl HalfMatrix {
+    /// Packs `w` (row-major `n_in × n_out`) for this CPU's path. Panics unless `w` is
+    /// `n_in × n_out`.
+    pub fn pack(w: &[u16], n_in: usize, n_out: usize) -> HalfMatrix {
+        HalfMatrix::pack_for(HalfPath::detect(), w, n_in, n_out)
+    }
+
+    /// Packs `w` for `path` (which [`HalfMatrix::row_product`] runs only where it is
+    /// [`HalfPath::available`]).
+    pub fn pack_for(path: HalfPath, w: &[u16], n_in: usize, n_out: usize) -> HalfMatrix {
+        assert_eq!(
+            Some(w.len()),
+            n_in.checked_mul(n_out),
+            "HalfMatrix: weights are not in × out"
+        );
+        let mut blocks = Vec::new();
+        let mut o = 0;
+        for (k, &width) in path.widths().iter().enumerate() {
+            while o + width <= n_out {
+                blocks.push((o, width));
+                o += width;
+                if k > 0 {
+                    break;
+                }
+            }
+        }
+        if o < n_out {
+            blocks.push((o, n_out - o));
+        }
+        let mut data = Vec::with_capacity(w.len());
+        for &(o, width) in &blocks {
+            for row in w.chunks_exact(n_out) {
+                data.extend_from_slice(&row[o..o + width]);
+            }
+        }
+        HalfMatrix {
+            n_in,
+            n_out,
+            path,
+            blocks,
+            data,
+        }
+    }
+
+    pub fn in_dim(&self) -> usize {
+        self.n_in
+    }
+
+    pub fn out_dim(&self) -> usize {
+        self.n_out
+    }
+
+    pub fn path(&self) -> HalfPath {
+        self.path
+    }
+
+    /// `y += Σ_i x_i · W[i, :]`. Panics unless `x` is `in` and `y` is `out` long, or if the
+    /// matrix was packed for a path this CPU does not run.
+    pub fn row_product(&self, x: &[f32], y: &mut [f32]) {
+        assert!(
+            x.len() == self.n_in && y.len() == self.n_out,
+            "HalfMatrix::row_product: x is not in or y is not out long"
+        );
+        assert!(
+            self.path.available(),
+            "HalfMatrix: packed for {:?}, which this CPU does not run",
+            self.path
+        );
+        let mut at = 0;
+        for &(o, width) in &self.blocks {
+            let w = &self.data[at..at + self.n_in * width];
+            at += self.n_in * width;
+            let ys = &mut y[o..o + width];
+            #[cfg(target_arch = "x86_64")]
+            {
+                // SAFETY: the path is available on this CPU (checked above), and `w` holds
+                // `n_in × width` weights for the `width` outputs of `ys`.
+                let done = unsafe {
+                    match self.path {
+                        HalfPath::Avx512 => half_x86::block_avx512(x, w, ys),
+                        HalfPath::Avx2 => half_x86::block_avx2(x, w, ys),
+                        HalfPath::Portable => false,
+                    }
+                };
+                if done {
+                    continue;
+                }
+            }
+            block_portable(x, w, ys);
+        }
+    }
+}
+
+/// One block of [`HalfMatrix::row_product`] in portable code: `w` is `x.len() × ys.len()`,
+/// input-major.
+fn block_portable(x: &[f32], w: &[u16], ys: &mut [f32]) {
+    for (xi, wrow) in x.iter().zip(w.chunks_exact(ys.len())) {
+        for (yo, wv) in ys.iter_mut().zip(wrow) {
             *yo = xi.mul_add(half_value(*wv), *yo);
         }
     }
 }
 
-/// The vector forms of [`row_product_half`]: outputs in blocks of registers held across all inputs
-/// (a narrow block is one chain of dependent additions per register, so what is left after the
-/// widest blocks takes one block of each smaller width); each returns how many leading outputs it
-/// computed.
+/// The vector blocks of [`HalfMatrix::row_product`]: `ys.len() / lanes` registers of sums held
+/// across all inputs. Each returns false for a width it has no kernel for (the portable block
+/// takes it).
 #[cfg(target_arch = "x86_64")]
 mod half_x86 {
     use std::arch::x86_64::*;
 
     #[target_feature(enable = "avx512f,fma")]
-    pub(super) fn blocks_avx512(x: &[f32], w: &[u16], out: usize, y: &mut [f32]) -> usize {
-        let mut o = 0;
-        while o + 256 <= out {
-            block_avx512::<16>(x, w, out, o, y);
-            o += 256;
+    pub(super) fn block_avx512(x: &[f32], w: &[u16], ys: &mut [f32]) -> bool {
+        match ys.len() {
+            256 => regs_avx512::<16>(x, w, ys),
+            128 => regs_avx512::<8>(x, w, ys),
+            96 => regs_avx512::<6>(x, w, ys),
+            64 => regs_avx512::<4>(x, w, ys),
+            32 => regs_avx512::<2>(x, w, ys),
+            16 => regs_avx512::<1>(x, w, ys),
+            _ => return false,
         }
-        // 256 outputs are 16 of the 32 registers; the remainder takes one pass of each width (the
-        // graph's embedding width is 96).
-        if o + 128 <= out {
-            block_avx512::<8>(x, w, out, o, y);
-            o += 128;
-        }
-        if o + 96 <= out {
-            block_avx512::<6>(x, w, out, o, y);
-            o += 96;
-        }
-        if o + 64 <= out {
-            block_avx512::<4>(x, w, out, o, y);
-            o += 64;
-        }
-        if o + 32 <= out {
-            block_avx512::<2>(x, w, out, o, y);
-            o += 32;
-        }
-        if o + 16 <= out {
-            block_avx512::<1>(x, w, out, o, y);
-            o += 16;
-        }
-        o
+        true
     }
 
-    /// Outputs `o..o + 16 R`: R registers of 16 sums.
+    /// R registers of 16 sums; `w` is `x.len() × 16 R`, input-major.
     #[target_feature(enable = "avx512f,fma")]
     #[inline]
-    fn block_avx512<const R: usize>(x: &[f32], w: &[u16], out: usize, o: usize, y: &mut [f32]) {
-        let ys = &mut y[o..o + 16 * R];
+    fn regs_avx512<const R: usize>(x: &[f32], w: &[u16], ys: &mut [f32]) {
         let mut acc = [_mm512_setzero_ps(); R];
         for (r, a) in acc.iter_mut().enumerate() {
             // SAFETY: `ys` holds 16 R values.
             *a = unsafe { _mm512_loadu_ps(ys.as_ptr().add(16 * r)) };
         }
-        for (xi, wrow) in x.iter().zip(w.chunks_exact(out)) {
+        for (xi, wb) in x.iter().zip(w.chunks_exact(16 * R)) {
             let xv = _mm512_set1_ps(*xi);
-            let wb = &wrow[o..o + 16 * R];
             for (r, a) in acc.iter_mut().enumerate() {
                 // SAFETY: `wb` holds 16 R half values.
                 let h = unsafe { _mm256_loadu_si256(wb.as_ptr().add(16 * r).cast()) };
@@ -245,40 +354,28 @@ mod half_x86 {
     }
 
     #[target_feature(enable = "avx2,fma,f16c")]
-    pub(super) fn blocks_avx2(x: &[f32], w: &[u16], out: usize, y: &mut [f32]) -> usize {
-        let mut o = 0;
-        while o + 64 <= out {
-            block_avx2::<8>(x, w, out, o, y);
-            o += 64;
+    pub(super) fn block_avx2(x: &[f32], w: &[u16], ys: &mut [f32]) -> bool {
+        match ys.len() {
+            64 => regs_avx2::<8>(x, w, ys),
+            32 => regs_avx2::<4>(x, w, ys),
+            16 => regs_avx2::<2>(x, w, ys),
+            8 => regs_avx2::<1>(x, w, ys),
+            _ => return false,
         }
-        if o + 32 <= out {
-            block_avx2::<4>(x, w, out, o, y);
-            o += 32;
-        }
-        if o + 16 <= out {
-            block_avx2::<2>(x, w, out, o, y);
-            o += 16;
-        }
-        if o + 8 <= out {
-            block_avx2::<1>(x, w, out, o, y);
-            o += 8;
-        }
-        o
+        true
     }
 
-    /// Outputs `o..o + 8 R`: R registers of 8 sums.
+    /// R registers of 8 sums; `w` is `x.len() × 8 R`, input-major.
     #[target_feature(enable = "avx2,fma,f16c")]
     #[inline]
-    fn block_avx2<const R: usize>(x: &[f32], w: &[u16], out: usize, o: usize, y: &mut [f32]) {
-        let ys = &mut y[o..o + 8 * R];
+    fn regs_avx2<const R: usize>(x: &[f32], w: &[u16], ys: &mut [f32]) {
         let mut acc = [_mm256_setzero_ps(); R];
         for (r, a) in acc.iter_mut().enumerate() {
             // SAFETY: `ys` holds 8 R values.
             *a = unsafe { _mm256_loadu_ps(ys.as_ptr().add(8 * r)) };
         }
-        for (xi, wrow) in x.iter().zip(w.chunks_exact(out)) {
+        for (xi, wb) in x.iter().zip(w.chunks_exact(8 * R)) {
             let xv = _mm256_set1_ps(*xi);
-            let wb = &wrow[o..o + 8 * R];
             for (r, a) in acc.iter_mut().enumerate() {
                 // SAFETY: `wb` holds 8 R half values.
                 let h = unsafe { _mm_loadu_si128(wb.as_ptr().add(8 * r).cast()) };
@@ -327,21 +424,17 @@ mod tests {
                 }
             }
             let mut got = bias.clone();
-            row_product_half(&x, &h, &mut got);
+            HalfMatrix::pack(&h, 37, out).row_product(&x, &mut got);
             assert_eq!(got, want, "dispatched path, {out} outputs");
-            let mut portable = bias.clone();
-            half_tail(&x, &h, 0, &mut portable);
-            assert_eq!(portable, want, "portable path, {out} outputs");
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-                && std::arch::is_x86_feature_detected!("f16c")
-            {
-                let mut avx2 = bias.clone();
-                // SAFETY: the CPU has AVX2, FMA and F16C.
-                let o = unsafe { half_x86::blocks_avx2(&x, &h, out, &mut avx2) };
-                half_tail(&x, &h, o, &mut avx2);
-                assert_eq!(avx2, want, "AVX2 path, {out} outputs");
+            for path in [HalfPath::Portable, HalfPath::Avx2, HalfPath::Avx512] {
+                if path.available() {
+                    let m = HalfMatrix::pack_for(path, &h, 37, out);
+                    let covered: usize = m.blocks.iter().map(|b| b.1).sum();
+                    assert_eq!(covered, out, "{path:?} blocks cover the outputs");
+                    let mut y = bias.clone();
+                    m.row_product(&x, &mut y);
+                    assert_eq!(y, want, "{path:?} path, {out} outputs");
+                }
             }
             // And close to the sum in f64.
             for (o, g) in got.iter().enumerate() {
@@ -352,6 +445,37 @@ mod tests {
                 assert!((*g as f64 - exact).abs() < 1e-5, "{out} outputs");
             }
         }
+    }
+
+    #[test]
+    fn a_packed_matrix_cuts_its_outputs_into_the_paths_blocks_stored_input_by_input() {
+        let blocks = |path, out| HalfMatrix::pack_for(path, &vec![0; 3 * out], 3, out).blocks;
+        assert_eq!(
+            blocks(HalfPath::Avx2, 300),
+            [
+                (0, 64),
+                (64, 64),
+                (128, 64),
+                (192, 64),
+                (256, 32),
+                (288, 8),
+                (296, 4)
+            ]
+        );
+        assert_eq!(blocks(HalfPath::Avx512, 96), [(0, 96)]);
+        assert_eq!(
+            blocks(HalfPath::Avx512, 600),
+            [(0, 256), (256, 256), (512, 64), (576, 16), (592, 8)]
+        );
+        assert_eq!(blocks(HalfPath::Portable, 5), [(0, 5)]);
+        // W = [[1, 2, 3], [4, 5, 6]] (2 × 3) on AVX2: one portable block of 3, row after row;
+        // with 10 outputs, a block of 8 then one of 2, each input by input
+        let w: Vec<u16> = (1..=6).collect();
+        assert_eq!(HalfMatrix::pack_for(HalfPath::Avx2, &w, 2, 3).data, w);
+        let w: Vec<u16> = (0..20).collect();
+        let m = HalfMatrix::pack_for(HalfPath::Avx2, &w, 2, 10);
+        let want: Vec<u16> = (0..8).chain(10..18).chain([8, 9, 18, 19]).collect();
+        assert_eq!(m.data, want);
     }
 
     #[test]

@@ -1,12 +1,12 @@
 //! The multi-layer perceptron both the graph's encoders and the swarm policies run: dense layers,
 //! one activation after the hidden layers and one after the last, and one forward pass. Batches go
 //! through [`crate::matmul`]; a network built [`Mlp::with_half_row_kernel`] rounds its weights to
-//! half precision, keeps them transposed in half precision too and runs inputs of fewer than
-//! [`ROW_KERNEL_MAX_ROWS`] rows through the register-blocked [`row_product_half`], the
+//! half precision, keeps them transposed and packed in half precision too and runs inputs of fewer
+//! than [`ROW_KERNEL_MAX_ROWS`] rows through the register-blocked [`HalfMatrix::row_product`], the
 //! latency-bound case (one query).
 
 use crate::activation::Activation;
-use crate::dense::{half_bits, half_value, row_product_half, Dense};
+use crate::dense::{half_bits, half_value, Dense, HalfMatrix};
 
 /// Inputs with fewer rows than this take the single-row kernel when the network has one.
 pub const ROW_KERNEL_MAX_ROWS: usize = 4;
@@ -24,9 +24,9 @@ pub struct Mlp {
     layers: Vec<Dense>,
     hidden: Activation,
     output: Activation,
-    /// Each layer's `Wᵀ` (`in × out`) in half precision (binary16 bits) for the single-row kernel;
+    /// Each layer's `Wᵀ` (`in × out`) in half precision, packed for the single-row kernel;
     /// dropped whenever weights may change.
-    transposed: Option<Vec<Vec<u16>>>,
+    transposed: Option<Vec<HalfMatrix>>,
 }
 
 impl Mlp {
@@ -45,7 +45,7 @@ impl Mlp {
 
     /// The same network with every weight (not the biases) rounded to the nearest half-precision
     /// value, and those weights kept transposed in half precision for the single-row kernel
-    /// ([`row_product_half`]: half the bytes). Batches multiply the same rounded weights in f32, so
+    /// ([`HalfMatrix::row_product`]: half the bytes). Batches multiply the same rounded weights in f32, so
     /// both paths compute one network; its outputs differ from the unrounded network's by the
     /// rounding (at most 2⁻¹¹ of each weight). An inference copy: the kernel is dropped by
     /// [`Mlp::tensors_mut`].
@@ -58,7 +58,10 @@ impl Mlp {
         self.transposed = Some(
             self.layers
                 .iter()
-                .map(|l| l.transposed_weight().into_iter().map(half_bits).collect())
+                .map(|l| {
+                    let bits: Vec<u16> = l.transposed_weight().into_iter().map(half_bits).collect();
+                    HalfMatrix::pack(&bits, l.in_dim(), l.out_dim())
+                })
                 .collect(),
         );
         self
@@ -138,7 +141,7 @@ impl Mlp {
                         .zip(dst.chunks_exact_mut(layer.out_dim()))
                     {
                         yr.copy_from_slice(layer.bias());
-                        row_product_half(xr, &t[i], yr);
+                        t[i].row_product(xr, yr);
                     }
                 }
                 None => layer.forward(src, rows, dst),
