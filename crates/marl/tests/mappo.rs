@@ -34,6 +34,9 @@ fn accuracy(m: &Mappo, rng: &mut ChaCha8Rng) -> f64 {
         / xs.len() as f64
 }
 
+/// Episodes gathered into one PPO update of the discrete task.
+const EPISODES_PER_UPDATE: usize = 4;
+
 #[test]
 fn discrete_head_learns_the_matching_action() {
     let mut cfg = MappoConfig::high_level();
@@ -42,30 +45,37 @@ fn discrete_head_learns_the_matching_action() {
     let mut m = Mappo::new(cfg, Head::Discrete { actions: 3 }, 2, 2, &mut rng).unwrap();
     let before = accuracy(&m, &mut ChaCha8Rng::seed_from_u64(1));
     let mut ws = Workspace::default();
+    // 60 updates of 4 episodes each. With one episode (30 rows) per update the policy often
+    // settled on two of the three regions (accuracy 0.63–0.98 over seeds 1–3 and 7, and seed 7
+    // fell from 0.97 to 0.67 between 120 and 200 updates); with 4 episodes: 0.968–0.994 over
+    // seeds 1–5 and 7.
     for _ in 0..60 {
-        // An episode of 30 decisions sweeps the observation across [−1, 1] (as a scenario run
-        // passes through its three stages), with a little noise; reward −1 on a mismatch.
         let mut batch = PpoBatch::default();
-        let (mut rewards, mut values) = (Vec::new(), Vec::new());
-        for t in 0..30 {
-            let x = (-1.0 + 2.0 * t as f32 / 29.0 + rng.random_range(-0.1..0.1)).clamp(-1.0, 1.0);
-            let obs = [x, 1.0];
-            let (a, lp) = m.act(&obs, 1, &mut ws, Some(&mut rng));
-            values.push(m.values(&obs, 1, &mut ws)[0]);
-            rewards.push(if target(x) == a[0] as usize {
-                0.0
-            } else {
-                -1.0
-            });
-            batch.rows += 1;
-            batch.obs.extend_from_slice(&obs);
-            batch.share.extend_from_slice(&obs);
-            batch.actions.push(a[0]);
-            batch.logp.push(lp[0]);
+        for _ in 0..EPISODES_PER_UPDATE {
+            // An episode of 30 decisions sweeps the observation across [−1, 1] (as a scenario
+            // run passes through its three stages), with a little noise; reward −1 on a mismatch.
+            let (mut rewards, mut values) = (Vec::new(), Vec::new());
+            for t in 0..30 {
+                let x =
+                    (-1.0 + 2.0 * t as f32 / 29.0 + rng.random_range(-0.1..0.1)).clamp(-1.0, 1.0);
+                let obs = [x, 1.0];
+                let (a, lp) = m.act(&obs, 1, &mut ws, Some(&mut rng));
+                values.push(m.values(&obs, 1, &mut ws)[0]);
+                rewards.push(if target(x) == a[0] as usize {
+                    0.0
+                } else {
+                    -1.0
+                });
+                batch.rows += 1;
+                batch.obs.extend_from_slice(&obs);
+                batch.share.extend_from_slice(&obs);
+                batch.actions.push(a[0]);
+                batch.logp.push(lp[0]);
+            }
+            let (adv, ret) = gae(&rewards, &values, 0.0, true, 0.99, 0.95);
+            batch.adv.extend(adv);
+            batch.returns.extend(ret);
         }
-        let (adv, ret) = gae(&rewards, &values, 0.0, true, 0.99, 0.95);
-        batch.adv = adv;
-        batch.returns = ret;
         m.update(&batch, &mut rng).unwrap();
     }
     let after = accuracy(&m, &mut ChaCha8Rng::seed_from_u64(1));
