@@ -52,11 +52,13 @@ fn losses_decrease_during_training() {
 /// Random points inside every skill's classes (64 per skill: the centre, two points 2 % inside
 /// each class edge per varying feature, the rest uniform; a seed other than the model's own
 /// quality points) must be answered `select` with that skill. Measured: 2 046 of 2 048 (99.9 %);
-/// 2 042 before the twin pairs, 2 030 before the mirror pairs. The misses lie within 5 % of a
-/// class width from an r_perc edge their class shares with the next class, where the two skills
-/// score within 0.015 of each other at ≥ 0.94, or next to a class edge with the own skill first
-/// just under α_high (docs/decisions.md, "Twin pairs: one env score per environment class").
-/// The bars pin that level.
+/// 2 042 before the twin pairs, 2 030 before the mirror pairs. A point may miss only by going to
+/// the neighbour across an r_perc face its class shares, within 1 % of a class width of that face
+/// (where the two skills' scores differ by a few 1e-4; over five training seeds and three point
+/// sets every miss lay there, docs/decisions.md, "Twin pairs: one env score per environment
+/// class"); a point next to a class edge scoring its own skill first just under α_high (none
+/// measured since the twin pairs) is allowed too. The bars pin that level (2 044–2 047 over six
+/// training seeds here; the bar leaves room for another CPU's rounding of the same training).
 #[test]
 fn random_in_class_points_select_their_skill_except_next_to_a_class_edge() {
     use skillgraph_graph::quality::in_class_points;
@@ -85,16 +87,17 @@ fn random_in_class_points_select_their_skill_except_next_to_a_class_edge() {
             })
         };
         let near_shared =
-            (below < 0.05 * (hi - lo) && shared(lo)) || (above < 0.05 * (hi - lo) && shared(hi));
+            (below < 0.01 * (hi - lo) && shared(lo)) || (above < 0.01 * (hi - lo) && shared(hi));
         let own = r.total[p.skill];
+        let rank_miss = near_shared && r.total[best] - own < 0.002;
+        // (none measured here; allowed for other CPUs' rounding of the same training)
         let near_an_edge = p
             .env
             .iter()
             .zip(&s.env_ranges)
             .chain(p.task.iter().zip(&s.task_ranges))
             .any(|(&x, &(lo, hi))| hi > lo && (x - lo).min(hi - x) < 0.05 * (hi - lo));
-        let rank_miss = own >= 0.94 && r.total[best] - own < 0.015 && near_shared;
-        let level_miss = p.accept.contains(&best) && own >= 0.945 && near_an_edge;
+        let level_miss = p.accept.contains(&best) && own > 0.945 && near_an_edge;
         assert!(
             rank_miss || level_miss,
             "{} at env {:?} task {:?}: own {own:.4}, best {} {:.4}",
@@ -107,7 +110,7 @@ fn random_in_class_points_select_their_skill_except_next_to_a_class_edge() {
     }
     eprintln!("in-class points selected: {selected} of {}", points.len());
     assert!(
-        selected as f64 >= 0.998 * points.len() as f64,
+        selected as f64 >= 0.997 * points.len() as f64,
         "{selected} of {} selected",
         points.len()
     );
