@@ -275,6 +275,11 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
         wide.in_class_selected,
         wide.in_class_points
     );
+    println!(
+        "graph_in_class_misses_off_shared_faces {} points (misses other than a point within {} % of a class width of a face its class shares, answered by the neighbour across it)",
+        misses_off_shared_faces(&model),
+        crate::graph::quality::SHARED_FACE_BAND * 100.0
+    );
     let (paper, passed) = paper_cases(&model, &args.paths)?;
     println!("graph_paper_cases_passed {passed} of {}", paper.len());
     println!(
@@ -461,4 +466,26 @@ fn rounding_error(model: &GraphModel) -> f32 {
             half.max_difference(&model.score_raw_exact(&p.env, p.family, &p.task))
         })
         .fold(0.0, f32::max)
+}
+
+/// The points of `graph_in_class_select_fraction` (64 per skill) that are not selected with their
+/// skill, other than those within `SHARED_FACE_BAND` of a face their class shares whose neighbour
+/// across it ranks first.
+fn misses_off_shared_faces(model: &GraphModel) -> usize {
+    use crate::graph::quality::{in_class_points, QUALITY_SEED, SHARED_FACE_BAND};
+    in_class_points(model.skills(), 64, QUALITY_SEED)
+        .iter()
+        .filter(|p| {
+            let r = model.score_raw(&p.env, p.family, &p.task);
+            let best = (0..r.total.len())
+                .max_by(|&a, &b| r.total[a].total_cmp(&r.total[b]).then(b.cmp(&a)))
+                .unwrap_or(0);
+            let selected = p.accept.contains(&best)
+                && r.total[best] as f64 > crate::graph::decision::DEFAULT_ALPHA_HIGH;
+            !selected
+                && !p
+                    .neighbours_within(model.skills(), SHARED_FACE_BAND)
+                    .contains(&best)
+        })
+        .count()
 }

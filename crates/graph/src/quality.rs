@@ -30,6 +30,42 @@ pub struct InClassPoint {
     pub accept: Vec<usize>,
 }
 
+/// A point within this fraction of its own class's width of another class of its family lies next
+/// to a face the two share: there the two skills' scores differ by less than 0.001, and the
+/// half-precision rounding alone moves the switch by about 0.1 % of a class width
+/// (docs/decisions.md, "Twin pairs: one env score per environment class").
+pub const SHARED_FACE_BAND: f64 = 0.01;
+
+impl InClassPoint {
+    /// The skills of the point's family, other than those it accepts, whose classes hold the point
+    /// once each of their ranges is widened by `band` × the width of the point's own class in that
+    /// feature (a feature with a single value is not widened): the neighbours across a face the
+    /// point lies within `band` of.
+    pub fn neighbours_within(&self, skills: &[SkillSpec], band: f64) -> Vec<usize> {
+        let own = &skills[self.skill];
+        let widened = |x: &[f64], theirs: &[(f64, f64)], mine: &[(f64, f64)]| {
+            x.iter()
+                .zip(theirs)
+                .zip(mine)
+                .all(|((&v, &(lo, hi)), &(a, b))| {
+                    let pad = band * (b - a) + 1e-12;
+                    v >= lo - pad && v <= hi + pad
+                })
+        };
+        skills
+            .iter()
+            .enumerate()
+            .filter(|(j, o)| {
+                !self.accept.contains(j)
+                    && o.family == self.family
+                    && widened(&self.env, &o.env_ranges, &own.env_ranges)
+                    && widened(&self.task, &o.task_ranges, &own.task_ranges)
+            })
+            .map(|(j, _)| j)
+            .collect()
+    }
+}
+
 fn inside(x: &[f64], ranges: &[(f64, f64)]) -> bool {
     x.iter()
         .zip(ranges)
@@ -123,6 +159,23 @@ mod tests {
             .iter()
             .filter(|p| p.skill == floc3)
             .all(|p| p.accept == vec![floc3]));
+        // floc_3's point 2 % inside its r_perc edge at 2.5 is not within 1 % of floc_1's class;
+        // the same point moved to 0.5 % inside is, and only floc_1's
+        let p = points
+            .iter()
+            .find(|p| p.skill == floc3 && (p.task[3] - 2.52).abs() < 1e-9)
+            .unwrap();
+        assert!(p.neighbours_within(&skills, SHARED_FACE_BAND).is_empty());
+        let mut closer = p.clone();
+        closer.task[3] = 2.505;
+        let floc1_ = skills
+            .iter()
+            .position(|s| s.name == "floc_1_fixed")
+            .unwrap();
+        assert_eq!(
+            closer.neighbours_within(&skills, SHARED_FACE_BAND),
+            vec![floc1_]
+        );
         // a point exactly on the shared edge r_perc = 2.5 would accept floc_1 and floc_3
         let on_edge = [1.0, 0.0, 0.4, 2.5];
         let floc1 = skills

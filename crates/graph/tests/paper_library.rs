@@ -53,15 +53,15 @@ fn losses_decrease_during_training() {
 /// each class edge per varying feature, the rest uniform; a seed other than the model's own
 /// quality points) must be answered `select` with that skill. Measured: 2 046 of 2 048 (99.9 %);
 /// 2 042 before the twin pairs, 2 030 before the mirror pairs. A point may miss only by going to
-/// the neighbour across an r_perc face its class shares, within 1 % of a class width of that face
-/// (where the two skills' scores differ by a few 1e-4; over five training seeds and three point
-/// sets every miss lay there, docs/decisions.md, "Twin pairs: one env score per environment
+/// the neighbour across a face its class shares, within 1 % of a class width of that face
+/// (`SHARED_FACE_BAND`, where the two skills' scores differ by a few 1e-4; over six training
+/// seeds and three point sets every miss lay there, docs/decisions.md, "Twin pairs: one env score per environment
 /// class"); a point next to a class edge scoring its own skill first just under α_high (none
 /// measured since the twin pairs) is allowed too. The bars pin that level (2 044–2 047 over six
 /// training seeds here; the bar leaves room for another CPU's rounding of the same training).
 #[test]
 fn random_in_class_points_select_their_skill_except_next_to_a_class_edge() {
-    use skillgraph_graph::quality::in_class_points;
+    use skillgraph_graph::quality::{in_class_points, SHARED_FACE_BAND};
     let model = trained();
     let points = in_class_points(model.skills(), 64, 7);
     let mut selected = 0;
@@ -75,19 +75,9 @@ fn random_in_class_points_select_their_skill_except_next_to_a_class_edge() {
             continue;
         }
         let s = &model.skills()[p.skill];
-        // r_perc is task feature 3 of both families; flocking classes share r_perc edges
-        let (lo, hi) = s.task_ranges[3];
-        let (below, above) = (p.task[3] - lo, hi - p.task[3]);
-        let shared = |edge: f64| {
-            model.skills().iter().any(|o| {
-                o.family == s.family
-                    && o.task_ranges[2] == s.task_ranges[2]
-                    && (o.task_ranges[3].0 == edge || o.task_ranges[3].1 == edge)
-                    && o.task_ranges[3] != s.task_ranges[3]
-            })
-        };
-        let near_shared =
-            (below < 0.01 * (hi - lo) && shared(lo)) || (above < 0.01 * (hi - lo) && shared(hi));
+        let near_shared = p
+            .neighbours_within(model.skills(), SHARED_FACE_BAND)
+            .contains(&best);
         let own = r.total[p.skill];
         let rank_miss = near_shared && r.total[best] - own < 0.002;
         // (none measured here; allowed for other CPUs' rounding of the same training)
