@@ -1365,6 +1365,19 @@ mod tests {
         assert_eq!(faces, vec![(0, 1, 0), (3, 2, 1), (6, 7, 0)]);
     }
 
+    /// Every soft sample a virtual point with its class margin; no rival, mirror or twin rows.
+    fn face_sampling() -> SoftSampling {
+        SoftSampling {
+            virtual_fraction: 1.0,
+            margin: SoftMargin::Class,
+            local_fraction: 0.0,
+            neighbour_margin: 0.0,
+            rivals: false,
+            mirrors: false,
+            twins: false,
+        }
+    }
+
     #[test]
     fn mirror_pairs_lie_on_either_side_of_a_shared_face_at_the_same_fraction_of_each_class() {
         let s = face_samples();
@@ -1376,13 +1389,8 @@ mod tests {
             assert_eq!(lo[f.feature].1, hi[f.feature].0);
         }
         let soft = SoftSampling {
-            virtual_fraction: 1.0,
-            margin: SoftMargin::Class,
-            local_fraction: 0.0,
-            neighbour_margin: 0.0,
-            rivals: false,
             mirrors: true,
-            twins: false,
+            ..face_sampling()
         };
         let batch = 256;
         let b = s.step_batch(batch, soft, &mut ChaCha8Rng::seed_from_u64(4));
@@ -1459,13 +1467,9 @@ mod tests {
     fn twin_rows_score_one_env_point_of_a_mirror_pairs_shared_class_by_both_skills() {
         let s = face_samples();
         let soft = SoftSampling {
-            virtual_fraction: 1.0,
-            margin: SoftMargin::Class,
-            local_fraction: 0.0,
-            neighbour_margin: 0.0,
-            rivals: false,
             mirrors: true,
             twins: true,
+            ..face_sampling()
         };
         let batch = 256;
         let b = s.step_batch(batch, soft, &mut ChaCha8Rng::seed_from_u64(4));
@@ -1519,13 +1523,8 @@ mod tests {
     fn rival_rows_score_a_positive_next_to_another_class_with_that_classs_skill() {
         let s = face_samples();
         let soft = SoftSampling {
-            virtual_fraction: 1.0,
-            margin: SoftMargin::Class,
-            local_fraction: 0.0,
-            neighbour_margin: 0.0,
             rivals: true,
-            mirrors: false,
-            twins: false,
+            ..face_sampling()
         };
         let batch = 256;
         let b = s.step_batch(batch, soft, &mut ChaCha8Rng::seed_from_u64(3));
