@@ -280,6 +280,20 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
         misses_off_shared_faces(&model),
         crate::graph::quality::SHARED_FACE_BAND * 100.0
     );
+    let switches = face_switch_offsets(&model);
+    println!(
+        "graph_face_switch_offset_p50 {:.3} % (of a class width, between the face two classes share and where the answer turns from one skill to the other; {} points on {} faces)",
+        100.0 * switches.p50,
+        switches.points,
+        switches.faces
+    );
+    println!(
+        "graph_face_switch_offset_max {:.3} % ({} switches farther than {} %, {} with a third skill first)",
+        100.0 * switches.max,
+        switches.beyond_bound,
+        crate::graph::quality::FACE_SWITCH_BOUND * 100.0,
+        switches.other_first
+    );
     let (paper, passed) = paper_cases(&model, &args.paths)?;
     println!("graph_paper_cases_passed {passed} of {}", paper.len());
     println!(
@@ -466,6 +480,36 @@ fn rounding_error(model: &GraphModel) -> f32 {
             half.max_difference(&model.score_raw_exact(&p.env, p.family, &p.task))
         })
         .fold(0.0, f32::max)
+}
+
+struct SwitchOffsets {
+    faces: usize,
+    points: usize,
+    p50: f64,
+    max: f64,
+    beyond_bound: usize,
+    other_first: usize,
+}
+
+/// Where the answer switches across the shared faces (32 seeded points per face): the median and
+/// largest distance from the face in class widths (a face without a switch within
+/// `SWITCH_SEARCH` counts as infinitely far).
+fn face_switch_offsets(model: &GraphModel) -> SwitchOffsets {
+    use crate::graph::quality::FACE_SWITCH_BOUND;
+    let switches = model.face_switches(32, 3);
+    let mut abs: Vec<f64> = switches
+        .iter()
+        .map(|s| s.offset.map_or(f64::INFINITY, f64::abs))
+        .collect();
+    abs.sort_by(f64::total_cmp);
+    SwitchOffsets {
+        faces: crate::graph::quality::shared_faces(model.skills()).len(),
+        points: abs.len(),
+        p50: abs.get(abs.len() / 2).copied().unwrap_or(0.0),
+        max: abs.last().copied().unwrap_or(0.0),
+        beyond_bound: abs.iter().filter(|&&x| x > FACE_SWITCH_BOUND).count(),
+        other_first: switches.iter().filter(|s| s.other_first).count(),
+    }
 }
 
 /// The points of `graph_in_class_select_fraction` (64 per skill) that are not selected with their

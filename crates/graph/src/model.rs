@@ -347,6 +347,15 @@ impl GraphModel {
         }
     }
 
+    /// Where the answer switches across every face two skills' classes share
+    /// ([`crate::quality::face_switches`]), `per_face` seeded points per face, scored like a query.
+    pub fn face_switches(&self, per_face: usize, seed: u64) -> Vec<crate::quality::FaceSwitch> {
+        let faces = crate::quality::shared_faces(&self.meta.skills);
+        crate::quality::face_switches(&self.meta.skills, &faces, per_face, seed, |e, f, t| {
+            self.score_raw(e, f, t).total
+        })
+    }
+
     /// Normalised encoder inputs of raw env features (schema order) and a family's task features.
     pub(crate) fn encode_inputs(
         &self,

@@ -106,6 +106,33 @@ fn random_in_class_points_select_their_skill_except_next_to_a_class_edge() {
     );
 }
 
+/// Across every face two classes share (the 12 r_perc faces of the flocking skills), the answer
+/// turns from one skill to the other within `FACE_SWITCH_BOUND` (2.5 % of a class width) of the
+/// face, with no third skill ahead there. 32 seeded points per face, each switch found by
+/// bisection. Measured: 0.85 % at most with this training on an AVX2 machine, 0.85–2.05 % over
+/// six training seeds (a CPU that rounds differently trains like another seed).
+#[test]
+fn the_answer_switches_next_to_every_shared_face() {
+    use skillgraph_graph::quality::FACE_SWITCH_BOUND;
+    let model = trained();
+    let switches = model.face_switches(32, 3);
+    assert_eq!(switches.len(), 12 * 32);
+    let mut worst = 0.0f64;
+    for s in &switches {
+        let offset = s.offset.unwrap_or(f64::INFINITY);
+        worst = worst.max(offset.abs());
+        assert!(
+            offset.abs() <= FACE_SWITCH_BOUND && !s.other_first,
+            "face {}: {s:?}",
+            s.face
+        );
+    }
+    eprintln!(
+        "largest switch offset: {:.3} % of a class width",
+        100.0 * worst
+    );
+}
+
 /// Checks the five worked queries of the paper (skills/paper_queries.json) against `model`.
 fn assert_paper_cases(model: &GraphModel, what: &str) {
     let cases = skillgraph_graph::paper::load(&root().join("skills")).unwrap();
