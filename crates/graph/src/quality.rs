@@ -89,7 +89,7 @@ pub fn in_class_points(skills: &[SkillSpec], per_skill: usize, seed: u64) -> Vec
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Vec::with_capacity(skills.len() * per_skill);
     for (i, s) in skills.iter().enumerate() {
-        let all: Vec<(f64, f64)> = s.env_ranges.iter().chain(&s.task_ranges).copied().collect();
+        let all = all_ranges(s);
         let n_env = s.env_ranges.len();
         let varying: Vec<usize> = (0..all.len()).filter(|&j| all[j].1 > all[j].0).collect();
         for k in 0..per_skill {
@@ -147,7 +147,8 @@ fn all_ranges(s: &SkillSpec) -> Vec<(f64, f64)> {
     s.env_ranges.iter().chain(&s.task_ranges).copied().collect()
 }
 
-/// Every face two skills' classes share (each pair once, the lower class first).
+/// Every face two skills' classes share (each pair once, the lower class first). It compares every
+/// pair of skills, so it is meant for a library's own quality figures, not a query path.
 pub fn shared_faces(skills: &[SkillSpec]) -> Vec<SharedFace> {
     let mut faces = Vec::new();
     for (i, a) in skills.iter().enumerate() {
