@@ -1,14 +1,15 @@
 //! skillgraph: a service that picks, blends or refines multi-agent skills with a TransH skill
-//! graph (Zhu et al., RA-L 2025). This crate holds the CLI commands, storage, service and HTTP API.
+//! graph (Zhu et al., RA-L 2025). This crate is the command line (`cli`) and the benchmarks
+//! (`bench`); every layer below is a crate of its own, re-exported here under its layer's name.
 
+pub use skillgraph_api as api;
 pub use skillgraph_graph as graph;
 pub use skillgraph_marl as marl;
+pub use skillgraph_service as service;
+pub use skillgraph_service::config;
 pub use skillgraph_sim as sim;
+pub use skillgraph_store as store;
+pub use skillgraph_worker as worker;
 
-pub mod api;
 pub mod bench;
 pub mod cli;
-pub mod config;
-pub mod service;
-pub mod store;
-pub mod worker;

@@ -7,11 +7,15 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::Args;
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
 use tracing_subscriber::EnvFilter;
 
 use super::InputError;
 use crate::api::Server;
 use crate::config::{Config, LogConfig, ENV_CONFIG_FILE};
+use crate::store::tokens::Role;
+use crate::worker::WorkerOptions;
 
 /// How long a stopping server waits for blocking work (a training run) before it exits.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
@@ -112,6 +116,27 @@ async fn shutdown_signal() {
     tracing::info!("shutting down");
 }
 
+/// Starts the configured number of embedded workers (`jobs.workers`), which use the HTTP API
+/// like external ones, with a token that lives as long as the process.
+fn spawn_embedded_workers(server: &Server, stop: watch::Receiver<bool>) -> Vec<JoinHandle<()>> {
+    let service = server.service();
+    let poll = Duration::from_secs_f64(service.config().jobs.poll_seconds);
+    (0..service.config().jobs.workers)
+        .map(|i| {
+            let token = service.ephemeral_token(Role::Worker);
+            let mut options =
+                WorkerOptions::new(server.local_url(), Some(token), format!("embedded-{i}"));
+            options.poll = poll;
+            let stop = stop.clone();
+            tokio::spawn(async move {
+                if let Err(e) = crate::worker::run(options, stop).await {
+                    tracing::error!(error = %e, "embedded worker stopped");
+                }
+            })
+        })
+        .collect()
+}
+
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let mut extra = Vec::new();
     if let Some(addr) = args.listen {
@@ -133,12 +158,23 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         .enable_all()
         .build()?;
     runtime.block_on(async {
+        let (stop_workers, stop_workers_rx) = watch::channel(false);
         let server = Server::build(config).await?;
         let addr = server.local_addr();
         tracing::info!(%addr, "listening");
         println!("listening on http://{addr}");
         std::io::stdout().flush()?;
-        server.run(shutdown_signal()).await?;
+        let workers = spawn_embedded_workers(&server, stop_workers_rx);
+        let shutdown = async move {
+            shutdown_signal().await;
+            let _ = stop_workers.send(true);
+        };
+        let drain = async move {
+            for w in workers {
+                let _ = w.await;
+            }
+        };
+        server.run(shutdown, drain).await?;
         anyhow::Ok(())
     })?;
     // A training run still going has been recorded as interrupted; do not wait for it.

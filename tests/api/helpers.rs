@@ -371,9 +371,12 @@ pub async fn spawn_server(
     let (tx, rx) = oneshot::channel::<()>();
     let handle = tokio::spawn(async move {
         server
-            .run(async {
-                let _ = rx.await;
-            })
+            .run(
+                async {
+                    let _ = rx.await;
+                },
+                async {},
+            )
             .await
             .unwrap()
     });

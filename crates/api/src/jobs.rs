@@ -1,0 +1,428 @@
+//! `/v1/jobs`: refine jobs (list, get with progress and the reward curve so far, cancel) and the
+//! worker protocol (claim with a lease, heartbeat, complete with the new skill, fail).
+
+use axum::extract::{Path, Request, State};
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::{Deserialize, Serialize};
+use utoipa::{IntoParams, ToSchema};
+
+use super::extract::{parse_json, Authorized, JsonBody, Operate, QueryParams, Read, Work};
+use super::problem::{ApiError, Problem};
+use super::skills::{read_multipart, SkillView};
+use super::{page, AppState};
+use skillgraph_service::jobs::Completion;
+use skillgraph_store::jobs::{JobRecord, JobStatus};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum JobStatusView {
+    Queued,
+    Running,
+    Succeeded,
+    Failed,
+    Cancelled,
+}
+
+impl From<JobStatus> for JobStatusView {
+    fn from(s: JobStatus) -> Self {
+        match s {
+            JobStatus::Queued => JobStatusView::Queued,
+            JobStatus::Running => JobStatusView::Running,
+            JobStatus::Succeeded => JobStatusView::Succeeded,
+            JobStatus::Failed => JobStatusView::Failed,
+            JobStatus::Cancelled => JobStatusView::Cancelled,
+        }
+    }
+}
+
+impl From<JobStatusView> for JobStatus {
+    fn from(s: JobStatusView) -> Self {
+        match s {
+            JobStatusView::Queued => JobStatus::Queued,
+            JobStatusView::Running => JobStatus::Running,
+            JobStatusView::Succeeded => JobStatus::Succeeded,
+            JobStatusView::Failed => JobStatus::Failed,
+            JobStatusView::Cancelled => JobStatus::Cancelled,
+        }
+    }
+}
+
+/// A refine job: fine-tune `base_skill` on the queried environment and task.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct JobView {
+    pub id: i64,
+    pub status: JobStatusView,
+    pub base_skill: String,
+    pub family: String,
+    /// Target environment features in schema order.
+    pub environment: Vec<f64>,
+    /// Target task features in the family's order.
+    pub task: Vec<f64>,
+    /// Episode budget of the fine-tuning.
+    pub episodes: usize,
+    /// Times a worker has claimed it.
+    pub attempts: u32,
+    /// The worker holding the lease.
+    pub lease_owner: Option<String>,
+    pub lease_expires_at: Option<String>,
+    /// The worker's last report: episode, episodes, reward and the reward curve so far.
+    #[schema(schema_with = super::docs::object_or_null)]
+    pub progress: Option<serde_json::Value>,
+    /// The skill the job added.
+    pub result_skill: Option<String>,
+    pub error: Option<String>,
+    pub created_at: String,
+    pub updated_at: String,
+}
+
+impl From<JobRecord> for JobView {
+    fn from(j: JobRecord) -> Self {
+        let JobRecord {
+            id,
+            status,
+            base_skill,
+            family,
+            environment,
+            task,
+            episodes,
+            attempts,
+            lease_owner,
+            lease_token: _,
+            lease_expires_at,
+            progress,
+            result_skill,
+            error,
+            created_at,
+            updated_at,
+        } = j;
+        JobView {
+            id,
+            status: status.into(),
+            base_skill,
+            family,
+            environment,
+            task,
+            episodes,
+            attempts,
+            lease_owner,
+            lease_expires_at,
+            progress,
+            result_skill,
+            error,
+            created_at,
+            updated_at,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct JobPage {
+    pub items: Vec<JobView>,
+    pub total: usize,
+    pub limit: usize,
+    pub offset: usize,
+}
+
+#[derive(Clone, Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct JobListParams {
+    /// Only jobs in this state.
+    #[param(inline)]
+    pub status: Option<JobStatusView>,
+    /// Page size, 1–500 (default 50).
+    pub limit: Option<usize>,
+    pub offset: Option<usize>,
+}
+
+/// Body of `POST /v1/jobs/claim`.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"worker": "host-1/worker-0"}))]
+pub struct ClaimRequest {
+    /// A name for the claiming worker (shown as the lease owner).
+    pub worker: String,
+}
+
+/// A job leased to the caller.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct ClaimResponse {
+    pub job: JobView,
+    /// Present it with every heartbeat, completion or failure of this job.
+    pub lease_token: String,
+    /// Send a heartbeat at least this often to keep the lease.
+    pub lease_seconds: f64,
+    /// Where to download the base skill's weights.
+    pub base_weights: String,
+}
+
+/// Body of `POST /v1/jobs/{id}/heartbeat`.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({"lease_token": "sg_…", "progress": {"episode": 40, "episodes": 450, "reward": -12.5}}))]
+pub struct HeartbeatRequest {
+    pub lease_token: String,
+    /// Anything the worker wants to show (episode, reward, curve so far); a JSON object.
+    #[schema(schema_with = super::docs::object)]
+    pub progress: serde_json::Value,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct HeartbeatResponse {
+    pub job: JobView,
+    /// `false` once the job was cancelled: stop working on it.
+    #[serde(rename = "continue")]
+    pub proceed: bool,
+}
+
+/// Body of `POST /v1/jobs/{id}/fail`.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct FailRequest {
+    pub lease_token: String,
+    /// Why the job could not be finished.
+    pub reason: String,
+}
+
+/// The `result` part of a completion.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CompletionResult {
+    pub lease_token: String,
+    /// Evaluation metrics of the fine-tuned policy (any JSON object).
+    #[serde(default)]
+    #[schema(schema_with = super::docs::object_or_null)]
+    pub metrics: Option<serde_json::Map<String, serde_json::Value>>,
+}
+
+/// The multipart body of `POST /v1/jobs/{id}/complete`.
+#[derive(ToSchema)]
+pub struct CompletionForm {
+    /// JSON: [`CompletionResult`].
+    #[schema(value_type = String, content_media_type = "application/json")]
+    pub result: String,
+    /// Safetensors skill file (actor and critic) with the base skill's dimensions.
+    #[schema(value_type = String, format = Binary, content_media_type = "application/octet-stream")]
+    pub weights: Vec<u8>,
+    /// Fine-tuning reward curve as CSV.
+    #[schema(value_type = Option<String>)]
+    pub curve: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct CompletionResponse {
+    pub job: JobView,
+    /// The skill the job added to the library.
+    pub skill: SkillView,
+}
+
+fn job_id(id: &str) -> Result<i64, ApiError> {
+    id.parse().map_err(|_| ApiError::NotFound {
+        slug: "not-found",
+        field: Some("id".into()),
+        detail: format!("job `{id}` not found"),
+    })
+}
+
+/// Refine jobs, newest first.
+#[utoipa::path(
+    get, path = "/v1/jobs", tag = "jobs",
+    params(JobListParams),
+    responses(
+        (status = 200, description = "One page of jobs", body = JobPage),
+        (status = 400, description = "Bad query parameter", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Page size out of range", body = Problem, content_type = "application/problem+json"),
+    ),
+    security((), ("bearer" = []))
+)]
+pub async fn list(
+    _: Authorized<Read>,
+    State(state): State<AppState>,
+    QueryParams(p): QueryParams<JobListParams>,
+) -> Result<Json<JobPage>, ApiError> {
+    let (limit, offset) = page(p.limit, p.offset)?;
+    let (items, total) = state
+        .service
+        .jobs(p.status.map(Into::into), limit, offset)
+        .await?;
+    Ok(Json(JobPage {
+        items: items.into_iter().map(Into::into).collect(),
+        total,
+        limit,
+        offset,
+    }))
+}
+
+/// One job: status, lease, progress and the reward curve so far.
+#[utoipa::path(
+    get, path = "/v1/jobs/{id}", tag = "jobs",
+    params(("id" = i64, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "The job", body = JobView),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+    ),
+    security((), ("bearer" = []))
+)]
+pub async fn get(
+    _: Authorized<Read>,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<JobView>, ApiError> {
+    Ok(Json(state.service.job(job_id(&id)?).await?.into()))
+}
+
+/// Cancels a queued or running job; its worker stops at the next heartbeat. Idempotent.
+#[utoipa::path(
+    post, path = "/v1/jobs/{id}/cancel", tag = "jobs",
+    params(("id" = i64, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "The cancelled job", body = JobView),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job has finished", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn cancel(
+    _: Authorized<Operate>,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<JobView>, ApiError> {
+    Ok(Json(state.service.cancel_job(job_id(&id)?).await?.into()))
+}
+
+/// Worker protocol: leases the oldest queued job (204 when there is none).
+#[utoipa::path(
+    post, path = "/v1/jobs/claim", tag = "jobs",
+    request_body = ClaimRequest,
+    responses(
+        (status = 200, description = "A job and its lease", body = ClaimResponse),
+        (status = 204, description = "No job is queued"),
+        (status = 422, description = "Invalid worker name", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn claim(
+    _: Authorized<Work>,
+    State(state): State<AppState>,
+    JsonBody(body): JsonBody<ClaimRequest>,
+) -> Result<Response, ApiError> {
+    let Some(lease) = state.service.claim_job(&body.worker).await? else {
+        return Ok(StatusCode::NO_CONTENT.into_response());
+    };
+    let base_weights = format!("/v1/skills/{}/weights", lease.job.base_skill);
+    Ok(Json(ClaimResponse {
+        job: lease.job.into(),
+        lease_token: lease.lease_token,
+        lease_seconds: state.service.config().jobs.lease_seconds,
+        base_weights,
+    })
+    .into_response())
+}
+
+/// Worker protocol: extends the lease and records progress.
+#[utoipa::path(
+    post, path = "/v1/jobs/{id}/heartbeat", tag = "jobs",
+    params(("id" = i64, Path, description = "Job id")),
+    request_body = HeartbeatRequest,
+    responses(
+        (status = 200, description = "Lease extended (or the job was cancelled: `continue` is false)", body = HeartbeatResponse),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The lease is no longer valid, or the job has finished", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid progress", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn heartbeat(
+    _: Authorized<Work>,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    JsonBody(body): JsonBody<HeartbeatRequest>,
+) -> Result<Json<HeartbeatResponse>, ApiError> {
+    let ack = state
+        .service
+        .heartbeat(job_id(&id)?, &body.lease_token, body.progress)
+        .await?;
+    Ok(Json(HeartbeatResponse {
+        job: ack.job.into(),
+        proceed: ack.proceed,
+    }))
+}
+
+/// Worker protocol: delivers the fine-tuned skill; it joins the library and the job succeeds in
+/// one transaction. Repeating a completion with the same lease returns the same result.
+#[utoipa::path(
+    post, path = "/v1/jobs/{id}/complete", tag = "jobs",
+    params(("id" = i64, Path, description = "Job id")),
+    request_body(content = CompletionForm, content_type = "multipart/form-data"),
+    responses(
+        (status = 200, description = "The job and the skill it added", body = CompletionResponse),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The lease is no longer valid, or the job is not running", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body over the size limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not multipart/form-data", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid result or weights (the field is named)", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn complete(
+    _: Authorized<Work>,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    req: Request,
+) -> Result<Json<CompletionResponse>, ApiError> {
+    let id = job_id(&id)?;
+    let mut parts = read_multipart(req, &state, &["result", "weights", "curve"]).await?;
+    let result = parts
+        .remove("result")
+        .ok_or_else(|| ApiError::invalid("result", "missing part"))?;
+    let result: CompletionResult = parse_json(&result, Some("result"))?;
+    let weights = parts
+        .remove("weights")
+        .ok_or_else(|| ApiError::invalid("weights", "missing part"))?;
+    let curve = parts
+        .remove("curve")
+        .map(|c| {
+            String::from_utf8(c.to_vec())
+                .map_err(|_| ApiError::invalid("curve", "must be UTF-8 CSV text"))
+        })
+        .transpose()?;
+    let completion = Completion {
+        lease_token: result.lease_token,
+        weights: weights.to_vec(),
+        metrics: result.metrics.map(serde_json::Value::Object),
+        curve,
+    };
+    let (job, skill) = state.service.complete_job(id, completion).await?;
+    Ok(Json(CompletionResponse {
+        job: job.into(),
+        skill: skill.into(),
+    }))
+}
+
+/// Worker protocol: records why the job could not be finished. Idempotent.
+#[utoipa::path(
+    post, path = "/v1/jobs/{id}/fail", tag = "jobs",
+    params(("id" = i64, Path, description = "Job id")),
+    request_body = FailRequest,
+    responses(
+        (status = 200, description = "The failed job", body = JobView),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The lease is no longer valid, or the job has succeeded", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Empty or overlong reason", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn fail(
+    _: Authorized<Work>,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    JsonBody(body): JsonBody<FailRequest>,
+) -> Result<Json<JobView>, ApiError> {
+    let job = state
+        .service
+        .fail_job(job_id(&id)?, &body.lease_token, &body.reason)
+        .await?;
+    Ok(Json(job.into()))
+}

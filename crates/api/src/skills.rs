@@ -1,0 +1,457 @@
+//! `/v1/skills`: upload (multipart: JSON metadata + safetensors weights [+ reward curve CSV]),
+//! list with filters and paging, get, download weights or curve, retire.
+
+use std::collections::BTreeMap;
+
+use axum::extract::{FromRequest, Multipart, Path, Request, State};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::{Deserialize, Serialize};
+use skillgraph_graph::library::ClassValue;
+use utoipa::{IntoParams, ToSchema};
+
+use super::extract::{parse_json, Authorized, Operate, QueryParams, Read};
+use super::problem::{ApiError, Problem};
+use super::{page, AppState};
+use skillgraph_service::library::{EnvRef, SkillUpload, TaskRef};
+use skillgraph_store::skills::{SkillFilter, SkillRecord, SkillStatus};
+
+/// A new environment class, created with the skill.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct NewEnvClass {
+    /// Defaults to the skill's name.
+    #[serde(default)]
+    pub name: Option<String>,
+    #[schema(schema_with = super::docs::class_features)]
+    pub features: BTreeMap<String, ClassValue>,
+}
+
+/// A new task class, created with the skill.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct NewTaskClass {
+    /// Defaults to the skill's name.
+    #[serde(default)]
+    pub name: Option<String>,
+    pub family: String,
+    #[schema(schema_with = super::docs::class_features)]
+    pub features: BTreeMap<String, ClassValue>,
+}
+
+/// An existing environment class by name, or a new one.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(untagged)]
+pub enum EnvClassRef {
+    Named(String),
+    New(NewEnvClass),
+}
+
+/// An existing task class by name, or a new one.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(untagged)]
+pub enum TaskClassRef {
+    Named(String),
+    New(NewTaskClass),
+}
+
+/// The `metadata` part of a skill upload.
+#[derive(Clone, Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+#[schema(example = json!({
+    "name": "floc_mid_fixed", "environment": "fixed",
+    "task": {"family": "flocking", "features": {"v_max": 1, "v_min": 0, "d_ref": 0.6, "r_perc": 3}},
+    "obs_dim": 28, "act_dim": 2, "provenance": "trained offline"
+}))]
+pub struct SkillMetadata {
+    /// Letters, digits, `_`, `-`, `.`; unique (retired skills keep their names).
+    pub name: String,
+    pub environment: EnvClassRef,
+    pub task: TaskClassRef,
+    #[schema(minimum = 1)]
+    pub obs_dim: usize,
+    #[schema(minimum = 1)]
+    pub act_dim: usize,
+    /// Evaluation metrics of the policy (any JSON object).
+    #[serde(default)]
+    #[schema(schema_with = super::docs::object_or_null)]
+    pub metrics: Option<serde_json::Map<String, serde_json::Value>>,
+    #[serde(default)]
+    pub provenance: Option<String>,
+}
+
+/// The multipart body of `POST /v1/skills`.
+/// It documents the form; the handler reads the parts one by one.
+#[derive(ToSchema)]
+pub struct SkillUploadForm {
+    /// JSON: [`SkillMetadata`].
+    #[schema(value_type = String, content_media_type = "application/json")]
+    pub metadata: String,
+    /// Safetensors file with `actor.fc<k>.weight/bias` (and optionally `critic.fc<k>.…`), F32.
+    #[schema(value_type = String, format = Binary, content_media_type = "application/octet-stream")]
+    pub weights: Vec<u8>,
+    /// Training reward curve as CSV.
+    #[schema(value_type = Option<String>)]
+    pub curve: Option<String>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct WeightsView {
+    /// SHA-256 of the safetensors bytes (also the download's ETag).
+    pub sha256: String,
+    pub size: usize,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SkillStatusView {
+    Active,
+    Retired,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct SkillView {
+    pub name: String,
+    pub environment: String,
+    pub task: String,
+    pub family: String,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub status: SkillStatusView,
+    /// `null` for skills listed without a trained policy.
+    pub weights: Option<WeightsView>,
+    #[schema(schema_with = super::docs::object_or_null)]
+    pub metrics: Option<serde_json::Value>,
+    pub has_curve: bool,
+    pub provenance: Option<String>,
+    pub created_at: String,
+    pub retired_at: Option<String>,
+}
+
+impl From<SkillRecord> for SkillView {
+    fn from(s: SkillRecord) -> Self {
+        let SkillRecord {
+            name,
+            environment,
+            task,
+            family,
+            obs_dim,
+            act_dim,
+            weights,
+            metrics,
+            has_curve,
+            provenance,
+            status,
+            created_at,
+            retired_at,
+        } = s;
+        SkillView {
+            name,
+            environment,
+            task,
+            family,
+            obs_dim,
+            act_dim,
+            status: match status {
+                SkillStatus::Active => SkillStatusView::Active,
+                SkillStatus::Retired => SkillStatusView::Retired,
+            },
+            weights: weights.map(|w| WeightsView {
+                sha256: w.sha256,
+                size: w.size,
+            }),
+            metrics,
+            has_curve,
+            provenance,
+            created_at,
+            retired_at,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct SkillPage {
+    pub items: Vec<SkillView>,
+    /// Number of skills matching the filters.
+    pub total: usize,
+    pub limit: usize,
+    pub offset: usize,
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum StatusParam {
+    #[default]
+    Active,
+    Retired,
+    All,
+}
+
+#[derive(Clone, Debug, Deserialize, IntoParams)]
+#[serde(deny_unknown_fields)]
+#[into_params(parameter_in = Query)]
+pub struct SkillListParams {
+    /// `active` (default), `retired` or `all`.
+    #[param(inline)]
+    pub status: Option<StatusParam>,
+    pub family: Option<String>,
+    /// Environment class name.
+    pub environment: Option<String>,
+    /// Task class name.
+    pub task: Option<String>,
+    pub has_weights: Option<bool>,
+    /// Page size, 1–500 (default 50).
+    pub limit: Option<usize>,
+    pub offset: Option<usize>,
+}
+
+/// Reads a `multipart/form-data` body whose parts may only be the `allowed` names, each at
+/// most once.
+pub(super) async fn read_multipart(
+    req: Request,
+    state: &AppState,
+    allowed: &[&'static str],
+) -> Result<BTreeMap<&'static str, axum::body::Bytes>, ApiError> {
+    let Some(content_type) = req.headers().get(header::CONTENT_TYPE) else {
+        return Err(ApiError::Malformed {
+            field: None,
+            detail: "a `multipart/form-data` body is required".into(),
+        });
+    };
+    let multipart_type = content_type
+        .to_str()
+        .is_ok_and(|v| v.to_ascii_lowercase().starts_with("multipart/form-data"));
+    if !multipart_type {
+        return Err(ApiError::UnsupportedMediaType(
+            "the body must be `multipart/form-data`".into(),
+        ));
+    }
+    let part_error = |e: axum::extract::multipart::MultipartError| {
+        if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::TooLarge(e.body_text())
+        } else {
+            ApiError::Malformed {
+                field: None,
+                detail: e.body_text(),
+            }
+        }
+    };
+    let mut multipart =
+        Multipart::from_request(req, state)
+            .await
+            .map_err(|e| ApiError::Malformed {
+                field: None,
+                detail: e.body_text(),
+            })?;
+    let mut parts = BTreeMap::new();
+    while let Some(field) = multipart.next_field().await.map_err(part_error)? {
+        let name = field.name().unwrap_or_default().to_string();
+        let Some(slot) = allowed.iter().find(|a| **a == name) else {
+            return Err(ApiError::invalid(
+                &name,
+                format!("unexpected part (expected {})", allowed.join(", ")),
+            ));
+        };
+        let bytes = field.bytes().await.map_err(part_error)?;
+        if parts.insert(*slot, bytes).is_some() {
+            return Err(ApiError::invalid(&name, "part given twice"));
+        }
+    }
+    Ok(parts)
+}
+
+/// Uploads a skill: metadata, safetensors weights (shape-checked against obs/act dims) and an
+/// optional reward curve, stored in one transaction.
+#[utoipa::path(
+    post, path = "/v1/skills", tag = "skills",
+    request_body(content = SkillUploadForm, content_type = "multipart/form-data"),
+    responses(
+        (status = 201, description = "The stored skill", body = SkillView,
+            headers(("location" = String, description = "URL of the new skill"))),
+        (status = 409, description = "A skill or class with this name exists", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body over the size limit", body = Problem, content_type = "application/problem+json"),
+        (status = 415, description = "Not multipart/form-data", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid metadata or weights (the field is named)", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn upload(
+    _: Authorized<Operate>,
+    State(state): State<AppState>,
+    req: Request,
+) -> Result<Response, ApiError> {
+    let mut parts = read_multipart(req, &state, &["metadata", "weights", "curve"]).await?;
+    let (metadata, weights, curve) = (
+        parts.remove("metadata"),
+        parts.remove("weights"),
+        parts.remove("curve"),
+    );
+    let metadata = metadata.ok_or_else(|| ApiError::invalid("metadata", "missing part"))?;
+    let meta: SkillMetadata = parse_json(&metadata, Some("metadata"))?;
+    let weights = weights.ok_or_else(|| ApiError::invalid("weights", "missing part"))?;
+    let curve = curve
+        .map(|c| {
+            String::from_utf8(c.to_vec())
+                .map_err(|_| ApiError::invalid("curve", "must be UTF-8 CSV text"))
+        })
+        .transpose()?;
+    let upload = SkillUpload {
+        environment: match meta.environment {
+            EnvClassRef::Named(name) => EnvRef::Named(name),
+            EnvClassRef::New(NewEnvClass { name, features }) => EnvRef::Inline { name, features },
+        },
+        task: match meta.task {
+            TaskClassRef::Named(name) => TaskRef::Named(name),
+            TaskClassRef::New(NewTaskClass {
+                name,
+                family,
+                features,
+            }) => TaskRef::Inline {
+                name,
+                family,
+                features,
+            },
+        },
+        name: meta.name,
+        obs_dim: meta.obs_dim,
+        act_dim: meta.act_dim,
+        metrics: meta.metrics.map(serde_json::Value::Object),
+        provenance: meta.provenance,
+        weights: weights.to_vec(),
+        curve,
+    };
+    let skill = state.service.upload_skill(upload).await?;
+    let location = format!("/v1/skills/{}", skill.name);
+    let mut response = (StatusCode::CREATED, Json(SkillView::from(skill))).into_response();
+    if let Ok(v) = HeaderValue::from_str(&location) {
+        response.headers_mut().insert(header::LOCATION, v);
+    }
+    Ok(response)
+}
+
+/// Lists skills, filtered and paged, in the order they were added.
+#[utoipa::path(
+    get, path = "/v1/skills", tag = "skills",
+    params(SkillListParams),
+    responses(
+        (status = 200, description = "One page of skills", body = SkillPage),
+        (status = 400, description = "Bad query parameter", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Page size out of range", body = Problem, content_type = "application/problem+json"),
+    ),
+    security((), ("bearer" = []))
+)]
+pub async fn list(
+    _: Authorized<Read>,
+    State(state): State<AppState>,
+    QueryParams(p): QueryParams<SkillListParams>,
+) -> Result<Json<SkillPage>, ApiError> {
+    let (limit, offset) = page(p.limit, p.offset)?;
+    let filter = SkillFilter {
+        status: match p.status.unwrap_or_default() {
+            StatusParam::Active => Some(SkillStatus::Active),
+            StatusParam::Retired => Some(SkillStatus::Retired),
+            StatusParam::All => None,
+        },
+        family: p.family,
+        environment: p.environment,
+        task: p.task,
+        has_weights: p.has_weights,
+        limit,
+        offset,
+    };
+    let (items, total) = state.service.list_skills(&filter).await?;
+    Ok(Json(SkillPage {
+        items: items.into_iter().map(Into::into).collect(),
+        total,
+        limit,
+        offset,
+    }))
+}
+
+/// One skill's metadata.
+#[utoipa::path(
+    get, path = "/v1/skills/{name}", tag = "skills",
+    params(("name" = String, Path, description = "Skill name")),
+    responses(
+        (status = 200, description = "The skill", body = SkillView),
+        (status = 404, description = "No such skill", body = Problem, content_type = "application/problem+json"),
+    ),
+    security((), ("bearer" = []))
+)]
+pub async fn get(
+    _: Authorized<Read>,
+    State(state): State<AppState>,
+    Path(name): Path<String>,
+) -> Result<Json<SkillView>, ApiError> {
+    Ok(Json(state.service.skill(&name).await?.into()))
+}
+
+/// The skill's safetensors weights.
+#[utoipa::path(
+    get, path = "/v1/skills/{name}/weights", tag = "skills",
+    params(("name" = String, Path, description = "Skill name")),
+    responses(
+        (status = 200, description = "The safetensors file", content_type = "application/octet-stream", body = Vec<u8>,
+            headers(("etag" = String, description = "Quoted SHA-256 of the bytes"))),
+        (status = 404, description = "No such skill, or the skill has no weights (the detail says why)", body = Problem, content_type = "application/problem+json"),
+    ),
+    security((), ("bearer" = []))
+)]
+pub async fn weights(
+    _: Authorized<Read>,
+    State(state): State<AppState>,
+    Path(name): Path<String>,
+) -> Result<Response, ApiError> {
+    let (bytes, sha256) = state.service.skill_weights(&name).await?;
+    let mut headers = HeaderMap::new();
+    headers.insert(
+        header::CONTENT_TYPE,
+        HeaderValue::from_static("application/octet-stream"),
+    );
+    if let Ok(v) = HeaderValue::from_str(&format!("\"{sha256}\"")) {
+        headers.insert(header::ETAG, v);
+    }
+    if let Ok(v) = HeaderValue::from_str(&format!("attachment; filename=\"{name}.safetensors\"")) {
+        headers.insert(header::CONTENT_DISPOSITION, v);
+    }
+    Ok((headers, bytes).into_response())
+}
+
+/// The skill's training reward curve (CSV).
+#[utoipa::path(
+    get, path = "/v1/skills/{name}/curve", tag = "skills",
+    params(("name" = String, Path, description = "Skill name")),
+    responses(
+        (status = 200, description = "The curve", content_type = "text/csv", body = String),
+        (status = 404, description = "No such skill, or no curve stored", body = Problem, content_type = "application/problem+json"),
+    ),
+    security((), ("bearer" = []))
+)]
+pub async fn curve(
+    _: Authorized<Read>,
+    State(state): State<AppState>,
+    Path(name): Path<String>,
+) -> Result<Response, ApiError> {
+    let csv = state.service.skill_curve(&name).await?;
+    Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], csv).into_response())
+}
+
+/// Retires a skill: it leaves the library and the graph at the next retrain; idempotent.
+#[utoipa::path(
+    post, path = "/v1/skills/{name}/retire", tag = "skills",
+    params(("name" = String, Path, description = "Skill name")),
+    responses(
+        (status = 200, description = "The retired skill", body = SkillView),
+        (status = 404, description = "No such skill", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The last active skill cannot be retired", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn retire(
+    _: Authorized<Operate>,
+    State(state): State<AppState>,
+    Path(name): Path<String>,
+) -> Result<Json<SkillView>, ApiError> {
+    Ok(Json(state.service.retire_skill(&name).await?.into()))
+}

@@ -1,0 +1,428 @@
+//! The refine worker (SPEC §6): a loop that claims a job over HTTP, fine-tunes the base skill's
+//! actor and critic with local-MADDPG in the simulator built from the job's target features,
+//! evaluates the result, and completes the job with the new skill — heartbeating all along so
+//! the lease holds, and stopping when the job is cancelled or the lease is lost. The same loop
+//! runs as `skillgraph worker` and inside `serve` (embedded workers).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use reqwest::StatusCode;
+use serde::Deserialize;
+use serde_json::{json, Value};
+use tokio::sync::watch;
+
+use skillgraph_marl::refine::{fine_tune, RefineSpec};
+use skillgraph_marl::MarlError;
+
+/// Attempts of a completion or failure report before the worker gives up on it (the server
+/// treats repeated completions with the same lease as one).
+const REPORT_ATTEMPTS: usize = 5;
+/// Most reward points a heartbeat carries (the curve so far, thinned beyond that).
+const MAX_CURVE_POINTS: usize = 2_000;
+
+/// Where and how a worker runs.
+#[derive(Clone, Debug)]
+pub struct WorkerOptions {
+    /// Base URL of the service, e.g. `http://127.0.0.1:8080`.
+    pub server: String,
+    /// Bearer token with the `worker` (or `operator`) role.
+    pub token: Option<String>,
+    /// Shown as the lease owner.
+    pub name: String,
+    /// Wait between claims while the queue is empty.
+    pub poll: Duration,
+    /// Stop after this many jobs (`None`: run until shut down).
+    pub max_jobs: Option<usize>,
+    /// Overrides of the fine-tuning run (smaller swarms and episodes for tests and demos).
+    pub agents: Option<usize>,
+    pub steps: Option<u32>,
+    pub eval_episodes: Option<usize>,
+}
+
+impl WorkerOptions {
+    pub fn new(server: impl Into<String>, token: Option<String>, name: impl Into<String>) -> Self {
+        WorkerOptions {
+            server: server.into().trim_end_matches('/').to_string(),
+            token,
+            name: name.into(),
+            poll: Duration::from_secs(2),
+            max_jobs: None,
+            agents: None,
+            steps: None,
+            eval_episodes: None,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum WorkerError {
+    #[error("cannot reach the service: {0}")]
+    Http(#[from] reqwest::Error),
+    #[error("the service answered {status} to {what}: {body}")]
+    Status {
+        what: String,
+        status: StatusCode,
+        body: String,
+    },
+}
+
+#[derive(Debug, Clone, Deserialize)]
+struct JobInfo {
+    id: i64,
+    base_skill: String,
+    family: String,
+    environment: Vec<f64>,
+    task: Vec<f64>,
+    episodes: usize,
+}
+
+#[derive(Debug, Deserialize)]
+struct Claimed {
+    job: JobInfo,
+    lease_token: String,
+    lease_seconds: f64,
+    base_weights: String,
+}
+
+/// What happened to one claimed job.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum JobOutcome {
+    /// Completed; the new skill's name.
+    Completed(String),
+    /// Reported as failed with this reason.
+    Failed(String),
+    /// Stopped: cancelled, or the lease was lost to another worker.
+    Abandoned(String),
+}
+
+/// An HTTP client for one service.
+struct Client {
+    http: reqwest::Client,
+    options: WorkerOptions,
+}
+
+impl Client {
+    fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.options.server)
+    }
+
+    fn auth(&self, req: reqwest::RequestBuilder) -> reqwest::RequestBuilder {
+        match &self.options.token {
+            Some(t) => req.bearer_auth(t),
+            None => req,
+        }
+    }
+
+    async fn check(what: &str, r: reqwest::Response) -> Result<reqwest::Response, WorkerError> {
+        if r.status().is_success() {
+            return Ok(r);
+        }
+        Err(WorkerError::Status {
+            what: what.to_string(),
+            status: r.status(),
+            body: r.text().await.unwrap_or_default(),
+        })
+    }
+
+    async fn claim(&self) -> Result<Option<Claimed>, WorkerError> {
+        let r = self
+            .auth(self.http.post(self.url("/v1/jobs/claim")))
+            .json(&json!({ "worker": self.options.name }))
+            .send()
+            .await?;
+        if r.status() == StatusCode::NO_CONTENT {
+            return Ok(None);
+        }
+        Ok(Some(Self::check("claim", r).await?.json().await?))
+    }
+
+    async fn download(&self, path: &str) -> Result<Vec<u8>, WorkerError> {
+        let r = self.auth(self.http.get(self.url(path))).send().await?;
+        Ok(Self::check("the base weights", r)
+            .await?
+            .bytes()
+            .await?
+            .to_vec())
+    }
+
+    /// `Ok(true)`: keep going; `Ok(false)`: the job was cancelled or the lease is gone.
+    async fn heartbeat(
+        &self,
+        job: i64,
+        lease: &str,
+        progress: &Value,
+    ) -> Result<bool, WorkerError> {
+        let r = self
+            .auth(
+                self.http
+                    .post(self.url(&format!("/v1/jobs/{job}/heartbeat"))),
+            )
+            .json(&json!({ "lease_token": lease, "progress": progress }))
+            .send()
+            .await?;
+        if r.status() == StatusCode::CONFLICT || r.status() == StatusCode::NOT_FOUND {
+            return Ok(false);
+        }
+        let body: Value = Self::check("a heartbeat", r).await?.json().await?;
+        Ok(body["continue"].as_bool().unwrap_or(false))
+    }
+
+    async fn complete(
+        &self,
+        job: i64,
+        lease: &str,
+        weights: &[u8],
+        curve: &str,
+        metrics: &Value,
+    ) -> Result<String, WorkerError> {
+        let result = json!({ "lease_token": lease, "metrics": metrics });
+        let form = reqwest::multipart::Form::new()
+            .part(
+                "result",
+                reqwest::multipart::Part::text(result.to_string())
+                    .mime_str("application/json")
+                    .expect("a valid media type"),
+            )
+            .part(
+                "weights",
+                reqwest::multipart::Part::bytes(weights.to_vec())
+                    .file_name("skill.safetensors")
+                    .mime_str("application/octet-stream")
+                    .expect("a valid media type"),
+            )
+            .part(
+                "curve",
+                reqwest::multipart::Part::text(curve.to_string())
+                    .mime_str("text/csv")
+                    .expect("a valid media type"),
+            );
+        let r = self
+            .auth(
+                self.http
+                    .post(self.url(&format!("/v1/jobs/{job}/complete"))),
+            )
+            .multipart(form)
+            .send()
+            .await?;
+        let body: Value = Self::check("the completion", r).await?.json().await?;
+        Ok(body["skill"]["name"]
+            .as_str()
+            .unwrap_or_default()
+            .to_string())
+    }
+
+    async fn fail(&self, job: i64, lease: &str, reason: &str) -> Result<(), WorkerError> {
+        let r = self
+            .auth(self.http.post(self.url(&format!("/v1/jobs/{job}/fail"))))
+            .json(&json!({ "lease_token": lease, "reason": reason }))
+            .send()
+            .await?;
+        Self::check("the failure report", r).await?;
+        Ok(())
+    }
+}
+
+/// Retries a report a few times with a growing pause; a 4xx answer is final.
+async fn with_retries<T, F, Fut>(mut report: F) -> Result<T, WorkerError>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = Result<T, WorkerError>>,
+{
+    let mut last = None;
+    for attempt in 0..REPORT_ATTEMPTS {
+        match report().await {
+            Ok(v) => return Ok(v),
+            Err(e @ WorkerError::Status { status, .. }) if status.is_client_error() => {
+                return Err(e)
+            }
+            Err(e) => last = Some(e),
+        }
+        tokio::time::sleep(Duration::from_millis(200 << attempt)).await;
+    }
+    Err(last.expect("at least one attempt"))
+}
+
+/// Progress shared between the training thread and the heartbeat loop.
+#[derive(Default)]
+struct Progress {
+    episode: usize,
+    reward: Option<f64>,
+    curve: Vec<f64>,
+}
+
+impl Progress {
+    fn json(&self, episodes: usize) -> Value {
+        let step = self.curve.len().div_ceil(MAX_CURVE_POINTS).max(1);
+        let curve: Vec<f64> = self.curve.iter().step_by(step).copied().collect();
+        json!({
+            "episode": self.episode,
+            "episodes": episodes,
+            "reward": self.reward,
+            "curve": curve,
+            "curve_stride": step,
+        })
+    }
+}
+
+/// Runs one claimed job to its end.
+async fn run_job(
+    client: &Client,
+    claimed: Claimed,
+    shutdown: &mut watch::Receiver<bool>,
+) -> Result<JobOutcome, WorkerError> {
+    let Claimed {
+        job,
+        lease_token: lease,
+        lease_seconds,
+        base_weights,
+    } = claimed;
+    let base = match client.download(&base_weights).await {
+        Ok(bytes) => bytes,
+        Err(e) => {
+            let reason = format!("cannot download the base skill `{}`: {e}", job.base_skill);
+            with_retries(|| client.fail(job.id, &lease, &reason)).await?;
+            return Ok(JobOutcome::Failed(reason));
+        }
+    };
+    let o = &client.options;
+    let spec = RefineSpec {
+        episodes: Some(job.episodes),
+        n_agents: o.agents,
+        steps: o.steps,
+        eval_episodes: o
+            .eval_episodes
+            .unwrap_or(skillgraph_marl::evaluate::EVAL_EPISODES),
+        ..RefineSpec::new(
+            job.environment.clone(),
+            job.family.clone(),
+            job.task.clone(),
+        )
+    };
+    let progress = Arc::new(Mutex::new(Progress::default()));
+    let stop = Arc::new(AtomicBool::new(false));
+    let training = {
+        let (progress, stop) = (Arc::clone(&progress), Arc::clone(&stop));
+        tokio::task::spawn_blocking(move || {
+            fine_tune(&base, &spec, |log| {
+                let mut p = progress.lock().expect("progress lock");
+                p.episode = log.episode;
+                p.reward = Some(log.reward);
+                p.curve.push(log.reward);
+                !stop.load(Ordering::Relaxed)
+            })
+        })
+    };
+    tokio::pin!(training);
+    // A third of the lease between heartbeats: two can be lost before the lease runs out.
+    let every = Duration::from_secs_f64((lease_seconds / 3.0).max(0.05));
+    let mut lost = None;
+    let result = loop {
+        tokio::select! {
+            done = &mut training => break done,
+            _ = shutdown.changed(), if lost.is_none() => {
+                // The lease runs out and the job goes back to the queue for the next worker.
+                lost = Some("the worker shut down".to_string());
+                stop.store(true, Ordering::Relaxed);
+            }
+            _ = tokio::time::sleep(every) => {
+                let body = progress.lock().expect("progress lock").json(job.episodes);
+                match client.heartbeat(job.id, &lease, &body).await {
+                    Ok(true) => {}
+                    Ok(false) => {
+                        lost = Some("the job was cancelled or its lease was taken over".to_string());
+                        stop.store(true, Ordering::Relaxed);
+                    }
+                    // The service may be restarting; the lease allows for missed heartbeats.
+                    Err(e) => tracing::warn!(job_id = job.id, error = %e, "heartbeat failed"),
+                }
+            }
+        }
+    };
+    let result =
+        result.unwrap_or_else(|e| Err(MarlError::Config(format!("training panicked: {e}"))));
+    match (result, lost) {
+        (_, Some(why)) => Ok(JobOutcome::Abandoned(why)),
+        (Ok(refined), None) => {
+            let mut metrics = refined.metrics.clone();
+            if let Some(m) = metrics.as_object_mut() {
+                m.insert("worker".into(), json!(client.options.name));
+            }
+            let outcome = with_retries(|| {
+                client.complete(
+                    job.id,
+                    &lease,
+                    &refined.skill_bytes,
+                    &refined.curve_csv,
+                    &metrics,
+                )
+            })
+            .await;
+            match outcome {
+                Ok(skill) => Ok(JobOutcome::Completed(skill)),
+                Err(WorkerError::Status { status, body, .. }) if status == StatusCode::CONFLICT => {
+                    Ok(JobOutcome::Abandoned(format!(
+                        "the completion was refused: {body}"
+                    )))
+                }
+                Err(e) => Err(e),
+            }
+        }
+        (Err(e), None) => {
+            let reason = e.to_string();
+            with_retries(|| client.fail(job.id, &lease, &reason)).await?;
+            Ok(JobOutcome::Failed(reason))
+        }
+    }
+}
+
+/// Claims and runs jobs until `shutdown` turns true (or `max_jobs` are done). Transient
+/// service errors are logged and retried after the poll interval.
+pub async fn run(
+    options: WorkerOptions,
+    mut shutdown: watch::Receiver<bool>,
+) -> Result<Vec<JobOutcome>, WorkerError> {
+    let client = Client {
+        http: reqwest::Client::new(),
+        options,
+    };
+    let mut outcomes = Vec::new();
+    tracing::info!(worker = %client.options.name, server = %client.options.server, "worker started");
+    while !*shutdown.borrow() {
+        if client.options.max_jobs.is_some_and(|m| outcomes.len() >= m) {
+            break;
+        }
+        match client.claim().await {
+            Ok(Some(claimed)) => {
+                let id = claimed.job.id;
+                tracing::info!(job_id = id, base = %claimed.job.base_skill, "working on a refine job");
+                let outcome = run_job(&client, claimed, &mut shutdown).await;
+                match &outcome {
+                    Ok(o) => tracing::info!(job_id = id, outcome = ?o, "refine job done"),
+                    Err(e) => tracing::warn!(job_id = id, error = %e, "refine job not reported"),
+                }
+                if let Ok(o) = outcome {
+                    outcomes.push(o);
+                }
+                continue;
+            }
+            Ok(None) => {}
+            Err(WorkerError::Status { status, body, .. })
+                if status == StatusCode::UNAUTHORIZED || status == StatusCode::FORBIDDEN =>
+            {
+                return Err(WorkerError::Status {
+                    what: "claim".into(),
+                    status,
+                    body,
+                });
+            }
+            Err(e) => tracing::warn!(error = %e, "cannot claim a job"),
+        }
+        tokio::select! {
+            _ = tokio::time::sleep(client.options.poll) => {}
+            _ = shutdown.changed() => {}
+        }
+    }
+    Ok(outcomes)
+}
