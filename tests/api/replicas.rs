@@ -1,5 +1,5 @@
 //! Several `serve` replicas and an external worker fleet on one PostgreSQL (`TEST_POSTGRES_URL`;
-//! `.ci/run` sets it, and without it the test says so and does nothing): queries answered by
+//! ignored unless asked for with `--ignored`, as `.ci/run` does): queries answered by
 //! every replica, an activation reaching all of them, a refine job queued on one replica, worked by
 //! a worker of another and selected on a third, and SIGKILLs of a replica during a retrain and of a
 //! worker during a job that lose or double nothing.
@@ -147,11 +147,13 @@ async fn count(db: &mut sqlx::PgConnection, sql: &str) -> i64 {
 }
 
 #[tokio::test]
+#[ignore = "needs PostgreSQL: `TEST_POSTGRES_URL=postgres://... cargo test --test api -- --ignored` \
+            (docs/testing.md)"]
 async fn three_replicas_and_two_workers_on_one_postgres_lose_and_double_nothing() {
-    if postgres_base().is_none() {
-        eprintln!("skipped: TEST_POSTGRES_URL is not set (`.ci/run` sets it)");
-        return;
-    }
+    assert!(
+        postgres_base().is_some(),
+        "TEST_POSTGRES_URL is not set: this test needs a PostgreSQL server (docs/testing.md)"
+    );
     let model = small_default_model().await;
     let dir = tempfile::tempdir().unwrap();
     let url = database_for(dir.path()).await.unwrap();

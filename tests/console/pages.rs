@@ -20,6 +20,8 @@ const MARKUP_CLASS: &str = "<b id=\"xss-task\">task</b>";
 const RUN_LIMIT: Duration = Duration::from_secs(300);
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs headless Chromium and chromedriver: `cargo test --test console -- --ignored` \
+            (docs/testing.md)"]
 async fn the_console_works_in_a_real_browser() {
     let started = Instant::now();
     let app = spawn_paper_app().await;
