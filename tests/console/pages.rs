@@ -24,8 +24,9 @@ const RUN_LIMIT: Duration = Duration::from_secs(300);
             (docs/testing.md)"]
 async fn the_console_works_in_a_real_browser() {
     let started = Instant::now();
-    let app = spawn_paper_app().await;
+    // The browser first: without one the test fails at once, before the server trains anything.
     let browser = Browser::start().await;
+    let app = spawn_paper_app().await;
     let files = tempfile::tempdir().unwrap();
     let weights = files.path().join("policy.safetensors");
     std::fs::write(&weights, skill_weights(28, 2)).unwrap();
