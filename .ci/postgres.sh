@@ -42,6 +42,7 @@ case "$action" in
     bin="$(bin_dir)"
     mkdir -p "$dir"
     [ "$(id -u)" -ne 0 ] || chown postgres "$dir"
+    as_owner test -w "$dir" || { echo "$dir: the server's user cannot write there (nor pass a parent)"; exit 1; }
     password="$(od -An -N16 -tx1 /dev/urandom | tr -d ' \n')"
     port="$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
     as_owner sh -c 'umask 077 && printf "%s\n" "$1" > "$2"' sh "$password" "$dir/password"
