@@ -83,8 +83,8 @@ pub struct Browser {
 
 impl Browser {
     pub async fn start() -> Browser {
-        let chromium = tool("SKILLGRAPH_CHROMIUM", "/usr/bin/chromium");
-        let chromedriver = tool("SKILLGRAPH_CHROMEDRIVER", "/usr/bin/chromedriver");
+        let chromium = tool("TEST_CHROMIUM", "/usr/bin/chromium");
+        let chromedriver = tool("TEST_CHROMEDRIVER", "/usr/bin/chromedriver");
         let port = free_port();
         let driver = Command::new(chromedriver)
             .arg(format!("--port={port}"))
