@@ -20,10 +20,13 @@ const MARKUP_CLASS: &str = "<b id=\"xss-task\">task</b>";
 const RUN_LIMIT: Duration = Duration::from_secs(300);
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore = "needs headless Chromium and chromedriver: `cargo test --test console -- --ignored` \
+            (docs/testing.md)"]
 async fn the_console_works_in_a_real_browser() {
     let started = Instant::now();
-    let app = spawn_paper_app().await;
+    // The browser first: without one the test fails at once, before the server trains anything.
     let browser = Browser::start().await;
+    let app = spawn_paper_app().await;
     let files = tempfile::tempdir().unwrap();
     let weights = files.path().join("policy.safetensors");
     std::fs::write(&weights, skill_weights(28, 2)).unwrap();
