@@ -3,7 +3,9 @@
 
 use std::time::Instant;
 
-use crate::marl::maddpg::{Backend, ADVERSARIAL_NET, FLOCKING_NET, REFERENCE_ADVERSARIAL_NET};
+use crate::marl::maddpg::{
+    GradientEngine, ADVERSARIAL_NET, FLOCKING_NET, REFERENCE_ADVERSARIAL_NET,
+};
 use crate::marl::mlp::NetShape;
 use crate::marl::train::{
     TrainConfig, Trainer, PAPER_EPISODES_ADVERSARIAL, PAPER_EPISODES_FLOCKING,
@@ -59,7 +61,7 @@ fn measure(
     net: NetShape,
     args: &MarlBenchArgs,
 ) -> anyhow::Result<Figures> {
-    measure_with(family, task, net, args, Backend::default())
+    measure_with(family, task, net, args, GradientEngine::default())
 }
 
 fn measure_with(
@@ -67,11 +69,11 @@ fn measure_with(
     task: &[f64],
     net: NetShape,
     args: &MarlBenchArgs,
-    backend: Backend,
+    engine: GradientEngine,
 ) -> anyhow::Result<Figures> {
     let mut best: Option<Figures> = None;
     for _ in 0..args.repeats {
-        let f = measure_once(family, task, net, args.episodes, backend)?;
+        let f = measure_once(family, task, net, args.episodes, engine)?;
         if best.as_ref().is_none_or(|b| f.episode_s < b.episode_s) {
             best = Some(f);
         }
@@ -84,13 +86,13 @@ fn measure_once(
     task: &[f64],
     net: NetShape,
     episodes: usize,
-    backend: Backend,
+    engine: GradientEngine,
 ) -> anyhow::Result<Figures> {
     let sim = SimConfig::from_features(&[1.0, 6.0], family, task)?;
     let mut config = TrainConfig::paper(sim.family());
     config.maddpg.actor = net;
     config.maddpg.critic = net;
-    config.maddpg.backend = backend;
+    config.maddpg.gradient_engine = engine;
     config.episodes = episodes + 1;
     let mut trainer = Trainer::new(sim, config)?;
     trainer.train_round()?;
@@ -145,18 +147,18 @@ fn report(name: &str, f: &Figures, ref_episode_s: f64, ref_update_ms: f64, refer
 pub fn run(args: MarlBenchArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.episodes > 0, "--episodes must be at least 1");
     anyhow::ensure!(args.repeats > 0, "--repeats must be at least 1");
-    // The two update backends side by side, same run, same settings (flocking net).
-    for backend in [Backend::Candle, Backend::Manual] {
+    // The two gradient engines side by side, same run, same settings (flocking net).
+    for engine in [GradientEngine::Candle, GradientEngine::Manual] {
         let f = measure_with(
             "flocking",
             &[1.0, 0.0, 0.4, 3.0],
             FLOCKING_NET,
             &args,
-            backend,
+            engine,
         )?;
-        let name = match backend {
-            Backend::Candle => "candle",
-            Backend::Manual => "manual",
+        let name = match engine {
+            GradientEngine::Candle => "candle",
+            GradientEngine::Manual => "manual",
         };
         println!("marl_flocking_update_ms_{name} {:.2} ms", f.update_ms);
         println!("marl_flocking_episode_s_{name} {:.4} s", f.episode_s);

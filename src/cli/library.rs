@@ -17,7 +17,7 @@ use crate::cli::InputError;
 use crate::graph::library::{Library, SkillEntry};
 use crate::marl::bars;
 use crate::marl::evaluate::{evaluate, EvalConfig, Evaluation};
-use crate::marl::library::{library_probe, library_sim_config, library_train_config};
+use crate::marl::recipe::{library_probe, library_sim_config, library_train_config};
 use crate::marl::run::{self, Probe, RunOptions};
 use crate::marl::train::{TrainConfig, Trainer, PAPER_SEED};
 use crate::sim::{Boundary, Family, RedModel, SimConfig};

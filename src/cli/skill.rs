@@ -11,7 +11,7 @@ use crate::cli::sim::{scenario_config, ScenarioArgs};
 use crate::cli::InputError;
 use crate::marl::bars;
 use crate::marl::evaluate::{evaluate, EvalConfig, Evaluation, EVAL_EPISODES};
-use crate::marl::mappo::train::{self as mappo_train, MappoRunOptions, MappoTrainer};
+use crate::marl::mappo::train::MappoTrainer;
 use crate::marl::mappo::MappoConfig;
 use crate::marl::mlp::NetShape;
 use crate::marl::refine::refine_episodes;
@@ -516,7 +516,7 @@ fn train_mappo(args: TrainArgs, sim: SimConfig) -> anyhow::Result<()> {
         .map_err(|e| InputError::new(e.to_string()))?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let opts = MappoRunOptions {
+    let opts = RunOptions {
         checkpoint: Some(args.out.join("checkpoint.safetensors")),
         eval: EvalConfig {
             episodes: args.eval_episodes,
@@ -524,9 +524,10 @@ fn train_mappo(args: TrainArgs, sim: SimConfig) -> anyhow::Result<()> {
         },
         probe: (args.probe_every > 0)
             .then(|| Probe::new(args.probe_every, PROBE_EPISODES, args.keep_best)),
+        provenance: None,
     };
     let bar = progress_bar(config.episodes, "mappo");
-    let trained = mappo_train::run(trainer, &opts, |log| {
+    let trained = run::run(trainer, &opts, |log| {
         bar.set_position(log.episode as u64);
         bar.set_message(round_message(log));
     })?;

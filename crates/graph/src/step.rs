@@ -1,6 +1,6 @@
 //! The training step by hand (SPEC §3.4): encoder forward and backward with the shared matrix
-//! products, the TransH score of every row and its gradient, the loss terms, and AdamW — on flat
-//! parameter and gradient buffers that are reused from step to step, so a step allocates nothing
+//! products, the TransH score of every row and its gradient, the loss terms — on flat parameter
+//! and gradient buffers that are reused from step to step, so a step allocates nothing
 //! large. The env and task encoders run on two threads. `train.rs`'s tests check every gradient
 //! against candle's autograd on the same loss.
 
@@ -282,100 +282,6 @@ pub struct LossSpec {
     pub encoder_grads: bool,
 }
 
-/// AdamW (decoupled weight decay), as `candle_nn::AdamW` and PyTorch compute it.
-#[derive(Clone, Debug)]
-pub struct AdamW {
-    pub lr: f32,
-    pub weight_decay: f32,
-    beta1: f32,
-    beta2: f32,
-    eps: f32,
-    /// Updates each parameter has had: its own bias correction, so a parameter that starts moving
-    /// late (the encoders after a warm run's new-skill phase) takes Adam's first-step size, not
-    /// the larger one a shared count would give its empty moments.
-    t: Vec<u32>,
-    m: Vec<f32>,
-    v: Vec<f32>,
-}
-
-impl AdamW {
-    pub fn new(len: usize, lr: f32, weight_decay: f32) -> AdamW {
-        AdamW {
-            lr,
-            weight_decay,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            t: vec![0; len],
-            m: vec![0.0; len],
-            v: vec![0.0; len],
-        }
-    }
-
-    /// One update of `params` by `grads`; only `range` is touched (the rest keeps its moments).
-    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
-        let all = 0..params.len();
-        self.step_ranges(params, grads, std::slice::from_ref(&all));
-    }
-
-    /// One step that updates (and decays) only the parameters in `ranges`; the others, and their
-    /// moments, stay as they are.
-    pub fn step_ranges(&mut self, params: &mut [f32], grads: &[f32], ranges: &[Range<usize>]) {
-        assert!(params.len() == self.m.len() && grads.len() == self.m.len());
-        let (b1, b2) = (self.beta1, self.beta2);
-        let decay = 1.0 - self.lr * self.weight_decay;
-        let (lr, eps) = (self.lr, self.eps);
-        // Neighbouring parameters almost always share their count: the corrections are
-        // recomputed only when it changes, and a block whose parameters all share it is updated
-        // by the vectorised loop (the same operations, so the same bits).
-        let (mut at, mut c1, mut c2) = (0u32, 0.0f32, 0.0f32);
-        let mut corrections = |n: u32| {
-            if n != at {
-                at = n;
-                let k = i32::try_from(n).unwrap_or(i32::MAX);
-                c1 = 1.0 - b1.powi(k);
-                c2 = 1.0 - b2.powi(k);
-            }
-            (c1, c2)
-        };
-        let hyper = AdamHyper {
-            b1,
-            b2,
-            decay,
-            lr,
-            eps,
-        };
-        for r in ranges {
-            let mut start = r.start;
-            while start < r.end {
-                let end = (start + ADAM_BLOCK).min(r.end);
-                let t = &mut self.t[start..end];
-                let (p, g) = (&mut params[start..end], &grads[start..end]);
-                let (m, v) = (&mut self.m[start..end], &mut self.v[start..end]);
-                if t.iter().all(|&n| n == t[0]) {
-                    let n = t[0] + 1;
-                    t.fill(n);
-                    adam_block(p, g, m, v, corrections(n), &hyper);
-                } else {
-                    for k in 0..t.len() {
-                        t[k] += 1;
-                        let c = corrections(t[k]);
-                        adam_block(
-                            &mut p[k..k + 1],
-                            &g[k..k + 1],
-                            &mut m[k..k + 1],
-                            &mut v[k..k + 1],
-                            c,
-                            &hyper,
-                        );
-                    }
-                }
-                start = end;
-            }
-        }
-    }
-}
-
 /// Σ_k f(k) over `0..dim` in eight interleaved partial sums (so the compiler vectorises it), the
 /// order of [`crate::transh::dot`].
 #[inline(always)]
@@ -446,38 +352,6 @@ fn row_backward(
     let wn3 = wn * wn * wn;
     for k in 0..dim {
         g_w[k] += gwh[k] / wn - w[k] * w_gwh / wn3;
-    }
-}
-
-/// Parameters per block of [`AdamW::step_ranges`] checked for one shared step count.
-const ADAM_BLOCK: usize = 256;
-
-/// The constants of one AdamW update.
-struct AdamHyper {
-    b1: f32,
-    b2: f32,
-    /// `1 − lr · weight_decay`.
-    decay: f32,
-    lr: f32,
-    eps: f32,
-}
-
-/// The AdamW update of consecutive parameters sharing the bias corrections `(c1, c2)`; compiled
-/// for AVX2/AVX-512 too and picked at run time.
-#[multiversion::multiversion(targets("x86_64+avx512f+avx2+fma", "x86_64+avx2+fma"))]
-fn adam_block(
-    p: &mut [f32],
-    g: &[f32],
-    m: &mut [f32],
-    v: &mut [f32],
-    (c1, c2): (f32, f32),
-    h: &AdamHyper,
-) {
-    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        *m = h.b1 * *m + (1.0 - h.b1) * g;
-        *v = h.b2 * *v + (1.0 - h.b2) * g * g;
-        let (mh, vh) = (*m / c1, *v / c2);
-        *p = *p * h.decay - h.lr * mh / (vh.sqrt() + h.eps);
     }
 }
 
@@ -780,62 +654,5 @@ pub fn loss_and_grad(
         rival,
         mirror,
         twin,
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_parameter_that_starts_moving_late_takes_adams_first_step() {
-        // Parameter 0 alone for 5 steps (g = 1), then both (g = (1, 2)). Parameter 1's first
-        // update is Adam's first step, lr · m̂/√v̂ = lr · g/|g| = 0.1; a count shared with
-        // parameter 0 (t = 6) would give 0.1 · (0.2/0.4686)/√(0.004/0.005985) = 0.0522.
-        let mut opt = AdamW::new(2, 0.1, 0.0);
-        let mut p = vec![0.0f32, 0.0];
-        for _ in 0..5 {
-            opt.step_ranges(&mut p, &[1.0, 0.0], &[0..1]);
-        }
-        assert_eq!(p[1], 0.0, "outside its range a parameter stays");
-        let before = p[0];
-        opt.step(&mut p, &[1.0, 2.0]);
-        assert!((p[1] + 0.1).abs() < 1e-6, "{}", p[1]);
-        // parameter 0 at its sixth step with a constant gradient: m̂/√v̂ = 1 again
-        assert!((before - p[0] - 0.1).abs() < 1e-5, "{}", before - p[0]);
-    }
-
-    #[test]
-    fn blocks_sharing_a_step_count_update_exactly_as_one_parameter_at_a_time() {
-        // 700 parameters: a first range moved alone for 3 steps leaves the block at 256..512 with
-        // mixed counts and the others uniform; every update must equal the textbook formula.
-        let len = 700;
-        let (lr, wd) = (0.01f32, 0.1f32);
-        let mut opt = AdamW::new(len, lr, wd);
-        let mut p: Vec<f32> = (0..len).map(|i| (i as f32 * 0.37).sin()).collect();
-        let (mut m, mut v, mut t) = (vec![0.0f32; len], vec![0.0f32; len], vec![0u32; len]);
-        let mut want = p.clone();
-        let grad = |step: usize| -> Vec<f32> {
-            (0..len)
-                .map(|i| ((i * 7 + step * 13) as f32 * 0.11).cos())
-                .collect()
-        };
-        for step in 0..6 {
-            let ranges = if step < 3 { vec![0..300] } else { vec![0..len] };
-            let g = grad(step);
-            opt.step_ranges(&mut p, &g, &ranges);
-            for r in &ranges {
-                for i in r.clone() {
-                    t[i] += 1;
-                    let n = t[i] as i32;
-                    let (c1, c2) = (1.0 - 0.9f32.powi(n), 1.0 - 0.999f32.powi(n));
-                    m[i] = 0.9 * m[i] + (1.0 - 0.9) * g[i];
-                    v[i] = 0.999 * v[i] + (1.0 - 0.999) * g[i] * g[i];
-                    want[i] =
-                        want[i] * (1.0 - lr * wd) - lr * (m[i] / c1) / ((v[i] / c2).sqrt() + 1e-8);
-                }
-            }
-        }
-        assert_eq!(p, want);
     }
 }

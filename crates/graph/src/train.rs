@@ -7,13 +7,14 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use skillgraph_nn::optim::Adam;
 
 use crate::encoder::{init_layers, EncoderConfig};
 use crate::library::Library;
 use crate::model::{GraphModel, ModelParts};
 use crate::samples::{SampleLibrary, SoftMargin, SoftSampling, DEFAULT_SAMPLE_COUNT};
 use crate::schema::Bounds;
-use crate::step::{loss_and_grad, AdamW, LossSpec, Params, Workspace};
+use crate::step::{loss_and_grad, LossSpec, Params, Workspace};
 use crate::transh::Tables;
 use crate::GraphError;
 
@@ -625,11 +626,8 @@ fn run(
     } else {
         cfg.new_skill_iterations
     };
-    let mut opt = AdamW::new(
-        params.len(),
-        cfg.learning_rate as f32,
-        cfg.weight_decay as f32,
-    );
+    let mut opt = Adam::new([params.len()], cfg.learning_rate as f32)
+        .with_weight_decay(cfg.weight_decay as f32);
     let mut ws = Workspace::default();
     let k = &cfg.loss_weights;
     let spec = LossSpec {

@@ -21,14 +21,15 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use skillgraph_sim::scenario::{centre, Scenario, ScenarioConfig, Stage, StageQuery, StageRecord};
-use skillgraph_sim::{Env, Vec2};
+use skillgraph_sim::Vec2;
 
 use crate::curve::Curve;
 use crate::mappo::learner::{Head, Mappo, PpoBatch, UpdateStats};
 use crate::mappo::math::gae;
 use crate::mappo::MappoConfig;
 use crate::mlp::Workspace;
-use crate::policy::Policy;
+use crate::policy::{blend_learner_rows, Policy};
+use crate::seed::stream;
 use crate::train::RoundLog;
 use crate::MarlError;
 
@@ -212,26 +213,6 @@ impl ProtocolRun {
     }
 }
 
-/// Actions of `env`'s learner rows from the weighted members (other rows stay 0).
-pub fn blended_actions(env: &Env, members: &[(&Policy, f32)]) -> Result<Vec<f32>, MarlError> {
-    let mut actions = vec![0.0f32; env.n_agents() * 2];
-    let rows: Vec<usize> = (0..env.n_agents())
-        .filter(|&i| env.learner_mask()[i])
-        .collect();
-    if rows.is_empty() {
-        return Ok(actions);
-    }
-    let obs: Vec<f32> = rows.iter().flat_map(|&i| env.obs_row(i)).copied().collect();
-    for (policy, w) in members {
-        let a = policy.act(&obs)?;
-        for (k, &i) in rows.iter().enumerate() {
-            actions[2 * i] += w * a[2 * k];
-            actions[2 * i + 1] += w * a[2 * k + 1];
-        }
-    }
-    Ok(actions)
-}
-
 /// Runs the scenario `cfg` from `seed` to its end under the protocol, deciding every
 /// `interval` steps with `decider`; `policies` holds every actor a decision may name.
 pub fn run_protocol(
@@ -284,7 +265,10 @@ pub fn run_protocol(
             });
             members = choice.skills;
         }
-        let acting: Vec<(&Policy, f32)> = members.iter().map(|(n, w)| (&policies[n], *w)).collect();
+        let acting: Vec<(&Policy, f64)> = members
+            .iter()
+            .map(|(n, w)| (&policies[n], f64::from(*w)))
+            .collect();
         if let Some((policy, _)) = acting.iter().find(|(p, _)| p.obs_dim() != 28) {
             // An adversarial skill observes as it was trained (28 values, or 32 with health).
             let _ = scenario.match_obs_dim(policy.obs_dim());
@@ -294,12 +278,12 @@ pub fn run_protocol(
             .envs()
             .iter()
             .map(|env| {
-                let fitting: Vec<(&Policy, f32)> = acting
+                let fitting: Vec<(&Policy, f64)> = acting
                     .iter()
                     .copied()
                     .filter(|(p, _)| p.obs_dim() == env.obs_dim())
                     .collect();
-                blended_actions(env, &fitting)
+                blend_learner_rows(env, &fitting)
             })
             .collect::<Result<Vec<_>, _>>()?;
         scenario.step(&actions)?;
@@ -417,8 +401,7 @@ pub fn train_high_level(
     let mut config = spec.config;
     config.seed = seed;
     let od = obs_dim(spec.velocity);
-    let mut init = ChaCha8Rng::seed_from_u64(seed);
-    init.set_stream(20);
+    let mut init = stream(seed, 20);
     let mut learner = Mappo::new(
         config,
         Head::Discrete {
@@ -428,8 +411,7 @@ pub fn train_high_level(
         2 * od,
         &mut init,
     )?;
-    let mut update_rng = ChaCha8Rng::seed_from_u64(seed);
-    update_rng.set_stream(21);
+    let mut update_rng = stream(seed, 21);
     let mut curve = Curve::default();
     for episode in 0..config.episodes {
         let t0 = std::time::Instant::now();

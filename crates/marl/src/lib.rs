@@ -1,7 +1,6 @@
 //! local-MADDPG (SIM_MARL.md §8): actor and local critic per homogeneous group, replay
 //! buffer, training, evaluation and fine-tuning of swarm skills.
 
-pub mod adam;
 pub mod backprop;
 pub mod bars;
 pub mod buffer;
@@ -10,7 +9,6 @@ pub mod error;
 pub mod evaluate;
 pub mod exploration;
 pub mod hrl;
-pub mod library;
 pub mod maddpg;
 pub mod malloc;
 pub mod mappo;
@@ -18,9 +16,11 @@ pub mod mlp;
 pub mod network;
 pub mod ops;
 pub mod policy;
+pub mod recipe;
 pub mod refine;
 pub mod rollout;
 pub mod run;
+pub mod seed;
 pub mod skill;
 pub mod train;
 

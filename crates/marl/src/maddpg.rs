@@ -4,8 +4,8 @@
 use candle_core::Tensor;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use skillgraph_nn::optim::{clip_grad_norm, Adam};
 
-use crate::adam::{Adam, AdamConfig};
 use crate::backprop::{self, Tape};
 use crate::buffer::Batch;
 use crate::mlp::{Mlp, MlpSpec, NetShape, OutputActivation, Workspace};
@@ -51,14 +51,14 @@ pub struct MaddpgConfig {
     pub max_grad_norm: Option<f64>,
     /// How gradients are computed (same mathematics; not part of a skill's training key).
     #[serde(skip)]
-    pub backend: Backend,
+    pub gradient_engine: GradientEngine,
 }
 
 /// The gradient computation of an update: candle autograd or the hand-written backward pass of
 /// [`crate::backprop`] on gemm. Measured side by side by `skillgraph bench marl`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum Backend {
+pub enum GradientEngine {
     Candle,
     /// Default: faster (docs/library.md "Speed").
     #[default]
@@ -77,7 +77,7 @@ impl MaddpgConfig {
             lr_critic: PAPER_LR_CRITIC,
             batch_size: PAPER_BATCH,
             max_grad_norm: None,
-            backend: Backend::default(),
+            gradient_engine: GradientEngine::default(),
         }
     }
 
@@ -133,20 +133,9 @@ impl LearnerState {
 
     /// Starts from given networks: targets are copies, optimisers fresh (fine-tuning, §8.8).
     pub fn from_networks(actor: Mlp, critic: Mlp, config: &MaddpgConfig) -> Self {
-        let actor_opt = Adam::new(
-            &actor,
-            AdamConfig {
-                lr: config.lr_actor,
-                max_grad_norm: config.max_grad_norm,
-            },
-        );
-        let critic_opt = Adam::new(
-            &critic,
-            AdamConfig {
-                lr: config.lr_critic,
-                max_grad_norm: config.max_grad_norm,
-            },
-        );
+        let lens = |net: &Mlp| net.tensors().map(<[f32]>::len).collect::<Vec<_>>();
+        let actor_opt = Adam::new(lens(&actor), config.lr_actor as f32);
+        let critic_opt = Adam::new(lens(&critic), config.lr_critic as f32);
         Self {
             target_actor: actor.clone(),
             target_critic: critic.clone(),
@@ -156,6 +145,15 @@ impl LearnerState {
             critic_opt,
         }
     }
+}
+
+/// One Adam step on `net` by `grads` (in [`Mlp::tensors`] order), clipped first to a global norm
+/// of `max_grad_norm` when set.
+fn descend(opt: &mut Adam, net: &mut Mlp, grads: &mut [Vec<f32>], max_grad_norm: Option<f64>) {
+    if let Some(max_norm) = max_grad_norm {
+        clip_grad_norm(grads, max_norm);
+    }
+    opt.step_tensors(net.tensors_mut(), grads);
 }
 
 /// One learning group's local-MADDPG learner.
@@ -196,9 +194,9 @@ impl LocalMaddpg {
         })
     }
 
-    /// Selects the gradient backend (tests and benchmarks compare them).
-    pub fn set_backend(&mut self, backend: Backend) -> Result<(), MarlError> {
-        self.config.backend = backend;
+    /// Selects the gradient engine (tests and benchmarks compare them).
+    pub fn set_gradient_engine(&mut self, engine: GradientEngine) -> Result<(), MarlError> {
+        self.config.gradient_engine = engine;
         // The candle mirrors follow the master weights again.
         self.actor_net.load(&self.state.actor)?;
         self.critic_net.load(&self.state.critic)?;
@@ -263,7 +261,7 @@ impl LocalMaddpg {
 
     /// One Adam step on L_Q = mean (Q(o, a) − y)²; returns the loss before the step.
     pub fn critic_step(&mut self, batch: &Batch) -> Result<f32, MarlError> {
-        if self.config.backend == Backend::Manual {
+        if self.config.gradient_engine == GradientEngine::Manual {
             return Ok(self.critic_step_manual(batch));
         }
         let y = self.td_targets(batch);
@@ -275,9 +273,12 @@ impl LocalMaddpg {
         let y = matrix(&y, n, 1)?;
         let loss = q.sub(&y)?.sqr()?.mean_all()?;
         let mut grads = self.critic_net.gradients(&loss.backward()?)?;
-        self.state
-            .critic_opt
-            .step(&mut self.state.critic, &mut grads);
+        descend(
+            &mut self.state.critic_opt,
+            &mut self.state.critic,
+            &mut grads,
+            self.config.max_grad_norm,
+        );
         self.critic_net.load(&self.state.critic)?;
         scalar(&loss)
     }
@@ -301,9 +302,12 @@ impl LocalMaddpg {
             Some(&mut self.grads),
             None,
         );
-        self.state
-            .critic_opt
-            .step(&mut self.state.critic, &mut self.grads);
+        descend(
+            &mut self.state.critic_opt,
+            &mut self.state.critic,
+            &mut self.grads,
+            self.config.max_grad_norm,
+        );
         loss / n as f32
     }
 
@@ -334,15 +338,18 @@ impl LocalMaddpg {
             Some(&mut self.grads),
             None,
         );
-        self.state
-            .actor_opt
-            .step(&mut self.state.actor, &mut self.grads);
+        descend(
+            &mut self.state.actor_opt,
+            &mut self.state.actor,
+            &mut self.grads,
+            self.config.max_grad_norm,
+        );
         loss
     }
 
     /// One Adam step on L_μ = −mean Q(o, μ(o)) through the just-updated critic (§8.3).
     pub fn actor_step(&mut self, batch: &Batch) -> Result<f32, MarlError> {
-        if self.config.backend == Backend::Manual {
+        if self.config.gradient_engine == GradientEngine::Manual {
             return Ok(self.actor_step_manual(batch));
         }
         let (n, od) = (batch.size, self.obs_dim());
@@ -353,7 +360,12 @@ impl LocalMaddpg {
         let q = self.critic_net.forward_frozen(&critic_in)?;
         let loss = q.mean_all()?.neg()?;
         let mut grads = self.actor_net.gradients(&loss.backward()?)?;
-        self.state.actor_opt.step(&mut self.state.actor, &mut grads);
+        descend(
+            &mut self.state.actor_opt,
+            &mut self.state.actor,
+            &mut grads,
+            self.config.max_grad_norm,
+        );
         self.actor_net.load(&self.state.actor)?;
         scalar(&loss)
     }
@@ -382,7 +394,7 @@ impl LocalMaddpg {
         let mu = self.actor_net.forward(&with_ones(obs, n, od)?)?;
         let loss = mu.sub(&matrix(target, n, ad)?)?.sqr()?.mean_all()?;
         let mut grads = self.actor_net.gradients(&loss.backward()?)?;
-        opt.step(&mut self.state.actor, &mut grads);
+        descend(opt, &mut self.state.actor, &mut grads, None);
         self.actor_net.load(&self.state.actor)?;
         scalar(&loss)
     }
@@ -459,14 +471,14 @@ mod tests {
         LocalMaddpg::new(config, state).unwrap()
     }
 
-    /// Both backends take the same steps (up to f32 rounding).
+    /// Both gradient engines take the same steps (up to f32 rounding).
     #[test]
     fn manual_and_candle_updates_agree() {
         let batch = random_batch(&mut ChaCha8Rng::seed_from_u64(21), 32);
         let mut a = learner(20);
         let mut b = learner(20);
-        a.set_backend(Backend::Manual).unwrap();
-        b.set_backend(Backend::Candle).unwrap();
+        a.set_gradient_engine(GradientEngine::Manual).unwrap();
+        b.set_gradient_engine(GradientEngine::Candle).unwrap();
         for _ in 0..3 {
             let (sa, sb) = (a.update(&batch).unwrap(), b.update(&batch).unwrap());
             assert!((sa.critic_loss - sb.critic_loss).abs() < 1e-4 * (1.0 + sb.critic_loss.abs()));
@@ -637,8 +649,8 @@ mod tests {
                 / batch.size as f64
         };
         let before = l.state.actor.clone();
-        let lr = l.state.actor_opt.config.lr;
-        l.state.actor_opt.config.lr = 0.0;
+        let lr = l.state.actor_opt.lr;
+        l.state.actor_opt.lr = 0.0;
         let obs_ones = with_ones(&batch.obs, batch.size, OBS).unwrap();
         let mu = l.actor_net.forward(&obs_ones).unwrap();
         let input = Tensor::cat(
@@ -659,7 +671,7 @@ mod tests {
             .neg()
             .unwrap();
         let grads = l.actor_net.gradients(&loss.backward().unwrap()).unwrap();
-        l.state.actor_opt.config.lr = lr;
+        l.state.actor_opt.lr = lr;
         assert_matches_finite_differences(&before, &grads, actor_loss);
     }
 }

@@ -1,6 +1,8 @@
 //! The deterministic actor μ of a skill for serving actions (`/v1/act`) and scripted rollouts:
 //! loaded from skill-file bytes, evaluated on a batch of observations with plain f32 matmuls.
 
+use skillgraph_sim::{Env, ACT_DIM};
+
 use crate::mlp::{Mlp, OutputActivation, Workspace};
 use crate::skill::Skill;
 use crate::MarlError;
@@ -118,6 +120,33 @@ pub fn blend_with(
         }
     }
     Ok(blended)
+}
+
+/// Actions for every row of `env`, the members' [`blend`] on its learner rows' observations
+/// (the other rows, and every row when there are no members, stay 0): how a decision's skills
+/// act in the simulator, blended as `/v1/act` blends them.
+pub fn blend_learner_rows(env: &Env, members: &[(&Policy, f64)]) -> Result<Vec<f32>, MarlError> {
+    if let Some((p, _)) = members.iter().find(|(p, _)| p.act_dim() != ACT_DIM) {
+        return Err(MarlError::Config(format!(
+            "an actor of {} actions cannot drive the simulator's {ACT_DIM}",
+            p.act_dim()
+        )));
+    }
+    let mut actions = vec![0.0f32; env.n_agents() * ACT_DIM];
+    let rows: Vec<usize> = (0..env.n_agents())
+        .filter(|&i| env.learner_mask()[i])
+        .collect();
+    if rows.is_empty() || members.is_empty() {
+        return Ok(actions);
+    }
+    let obs: Vec<f32> = rows.iter().flat_map(|&i| env.obs_row(i)).copied().collect();
+    let blended = blend(members, &obs)?;
+    for (k, &i) in rows.iter().enumerate() {
+        for d in 0..ACT_DIM {
+            actions[ACT_DIM * i + d] = blended[ACT_DIM * k + d] as f32;
+        }
+    }
+    Ok(actions)
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@ use sha2::{Digest, Sha256};
 use skillgraph_sim::{Family, RedModel, SimConfig, Task};
 
 use crate::evaluate::{EvalConfig, Evaluation, EVAL_EPISODES};
-use crate::library::{library_probe, library_sim_config, library_train_config};
+use crate::recipe::{library_probe, library_sim_config, library_train_config};
 use crate::run::{run_while, RunOptions, TrainedSkill};
 use crate::skill::Skill;
 use crate::train::{RoundLog, TrainConfig, Trainer, PAPER_SEED, REFINE_FRACTION};

@@ -1,18 +1,20 @@
-//! One complete skill-training run, shared by the CLI, the library trainer and refine jobs:
-//! rounds until the episode budget, checkpoints, optional probe evaluations (keeping the best
-//! policy by its bar and evaluation score), then the skill, its curve and its final evaluation.
+//! One complete skill-training run, shared by the CLI, the library trainer and refine jobs and by
+//! local-MADDPG and MAPPO alike ([`TrainingRun`]): rounds until the episode budget, checkpoints,
+//! optional probe evaluations (keeping the best policy by its bar and evaluation score), then the
+//! skill, its training record, its curve and its final evaluation.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use skillgraph_sim::Boundary;
+use skillgraph_sim::{Boundary, SimConfig};
 
 use crate::bars;
 use crate::curve::Curve;
 use crate::evaluate::{evaluate, EvalConfig, Evaluation};
+use crate::mlp::Mlp;
 use crate::skill::Skill;
 use crate::train::{RoundLog, Trainer};
 use crate::MarlError;
@@ -78,7 +80,8 @@ impl Rank {
 /// Where and how to checkpoint and evaluate.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
-    /// Trainer checkpoint (networks, targets, Adam) written every `checkpoint_every` episodes.
+    /// Trainer checkpoint (networks, targets or critic, Adam) written every `checkpoint_every`
+    /// episodes and at the end.
     pub checkpoint: Option<PathBuf>,
     pub eval: EvalConfig,
     pub probe: Option<Probe>,
@@ -106,38 +109,115 @@ pub struct TrainedSkill {
     pub train_s: f64,
 }
 
-fn training_meta(
-    trainer: &Trainer,
+/// A training run the loop of [`run_while`] drives: rounds until its episode budget, its current
+/// policy as a skill, its checkpoint. local-MADDPG's [`Trainer`] and MAPPO's
+/// [`crate::mappo::train::MappoTrainer`] are the two.
+pub trait TrainingRun {
+    /// The algorithm's name in a skill's training record.
+    const ALGORITHM: &'static str;
+
+    /// One round of episodes and the updates they feed.
+    fn train_round(&mut self) -> Result<RoundLog, MarlError>;
+    fn episodes_done(&self) -> usize;
+    /// The episode budget is spent.
+    fn finished(&self) -> bool;
+    /// Episodes between checkpoints.
+    fn checkpoint_every(&self) -> usize;
+    fn sim(&self) -> &SimConfig;
+    /// The current deterministic actor.
+    fn actor(&self) -> &Mlp;
+    /// The current policy as a shippable skill (no trainer state) with `training` as its record.
+    fn skill(&self, training: serde_json::Value) -> Skill;
+    /// Writes the full trainer state to `path`, with `training` as its record.
+    fn save_checkpoint(&self, path: &Path, training: &serde_json::Value) -> Result<(), MarlError>;
+    /// The run's settings in the training record: `config`, and whatever else the algorithm
+    /// records.
+    fn settings(&self) -> serde_json::Map<String, serde_json::Value>;
+    /// The policy before the first round is a candidate too (a behaviour-cloned warm start).
+    fn probes_before_training(&self) -> bool {
+        false
+    }
+}
+
+impl TrainingRun for Trainer {
+    const ALGORITHM: &'static str = "local-maddpg";
+
+    fn train_round(&mut self) -> Result<RoundLog, MarlError> {
+        Trainer::train_round(self)
+    }
+
+    fn episodes_done(&self) -> usize {
+        Trainer::episodes_done(self)
+    }
+
+    fn finished(&self) -> bool {
+        Trainer::finished(self)
+    }
+
+    fn checkpoint_every(&self) -> usize {
+        self.config().checkpoint_every
+    }
+
+    fn sim(&self) -> &SimConfig {
+        Trainer::sim(self)
+    }
+
+    fn actor(&self) -> &Mlp {
+        self.learner().actor()
+    }
+
+    fn skill(&self, training: serde_json::Value) -> Skill {
+        Trainer::skill(self, training, false)
+    }
+
+    fn save_checkpoint(&self, path: &Path, training: &serde_json::Value) -> Result<(), MarlError> {
+        Trainer::skill(self, training.clone(), true).save(path)
+    }
+
+    fn settings(&self) -> serde_json::Map<String, serde_json::Value> {
+        serde_json::Map::from_iter([("config".to_string(), json!(self.config()))])
+    }
+
+    fn probes_before_training(&self) -> bool {
+        self.config().imitation.is_some()
+    }
+}
+
+/// The training record of a skill: the algorithm and its settings, the simulator, how far the
+/// run got, which episode's policy it is and the caller's provenance.
+fn training_meta<R: TrainingRun>(
+    run: &R,
     opts: &RunOptions,
     train_s: f64,
     episode: usize,
 ) -> serde_json::Value {
-    json!({
-        "algorithm": "local-maddpg",
-        "episodes": trainer.episodes_done(),
-        "selected_episode": episode,
-        "train_seconds": train_s,
-        "config": trainer.config(),
-        "sim": trainer.sim(),
-        "provenance": opts.provenance,
-    })
+    let mut meta = serde_json::Map::from_iter([
+        ("algorithm".to_string(), json!(R::ALGORITHM)),
+        ("episodes".to_string(), json!(run.episodes_done())),
+        ("selected_episode".to_string(), json!(episode)),
+        ("train_seconds".to_string(), json!(train_s)),
+        ("sim".to_string(), json!(run.sim())),
+        ("provenance".to_string(), json!(opts.provenance)),
+    ]);
+    meta.extend(run.settings());
+    serde_json::Value::Object(meta)
 }
 
 /// Trains until the configured episodes are done, calling `on_round` after every round.
-pub fn run(
-    trainer: Trainer,
+pub fn run<R: TrainingRun>(
+    run: R,
     opts: &RunOptions,
     mut on_round: impl FnMut(&RoundLog),
 ) -> Result<TrainedSkill, MarlError> {
-    run_while(trainer, opts, |log| {
+    run_while(run, opts, |log| {
         on_round(log);
         true
     })
 }
 
 /// Like [`run`], but stops with [`MarlError::Cancelled`] as soon as `on_round` returns false.
-pub fn run_while(
-    mut trainer: Trainer,
+pub fn run_while<R: TrainingRun>(
+    mut run: R,
     opts: &RunOptions,
     mut on_round: impl FnMut(&RoundLog) -> bool,
 ) -> Result<TrainedSkill, MarlError> {
@@ -145,72 +225,68 @@ pub fn run_while(
     let mut curve = Curve::default();
     let mut probes = Vec::new();
     let mut best: Option<(Rank, usize, Skill)> = None;
-    let every = trainer.config().checkpoint_every.max(1);
+    let every = run.checkpoint_every().max(1);
     let crossed = |before: usize, after: usize, step: usize| before / step != after / step;
     // A warm-started policy (behaviour cloning) is a candidate too: probe it before training.
-    if let (Some(probe), Some(_)) = (&opts.probe, trainer.config().imitation) {
-        let evaluation = evaluate(trainer.learner().actor(), trainer.sim(), &probe.eval, None)?;
+    if let (Some(probe), true) = (&opts.probe, run.probes_before_training()) {
+        let evaluation = evaluate(run.actor(), run.sim(), &probe.eval, None)?;
         probes.push(ProbePoint {
             episode: 0,
             evaluation,
         });
         if probe.keep_best {
-            let meta = training_meta(&trainer, opts, 0.0, 0);
-            best = Some((probe.rank(&evaluation), 0, trainer.skill(meta, false)));
+            let meta = training_meta(&run, opts, 0.0, 0);
+            best = Some((probe.rank(&evaluation), 0, run.skill(meta)));
         }
     }
-    while !trainer.finished() {
-        let before = trainer.episodes_done();
-        let log = trainer.train_round()?;
+    while !run.finished() {
+        let before = run.episodes_done();
+        let log = run.train_round()?;
         if !on_round(&log) {
             return Err(MarlError::Cancelled);
         }
         curve.push(log);
-        let (done, finished) = (trainer.episodes_done(), trainer.finished());
+        let (done, finished) = (run.episodes_done(), run.finished());
         if let Some(probe) = &opts.probe {
             if crossed(before, done, probe.every.max(1)) || finished {
-                let evaluation =
-                    evaluate(trainer.learner().actor(), trainer.sim(), &probe.eval, None)?;
+                let evaluation = evaluate(run.actor(), run.sim(), &probe.eval, None)?;
                 probes.push(ProbePoint {
                     episode: done,
                     evaluation,
                 });
                 let rank = probe.rank(&evaluation);
                 if probe.keep_best && best.as_ref().is_none_or(|(r, _, _)| rank.beats(r)) {
-                    let meta = training_meta(&trainer, opts, started.elapsed().as_secs_f64(), done);
-                    best = Some((rank, done, trainer.skill(meta, false)));
+                    let meta = training_meta(&run, opts, started.elapsed().as_secs_f64(), done);
+                    best = Some((rank, done, run.skill(meta)));
                 }
             }
         }
         if let Some(path) = &opts.checkpoint {
             if crossed(before, done, every) || finished {
-                let meta = training_meta(&trainer, opts, started.elapsed().as_secs_f64(), done);
-                trainer.skill(meta, true).save(path)?;
+                let meta = training_meta(&run, opts, started.elapsed().as_secs_f64(), done);
+                run.save_checkpoint(path, &meta)?;
             }
         }
     }
     let train_s = started.elapsed().as_secs_f64();
     let (skill, selected_episode) = match best {
         Some((_, episode, mut skill)) => {
-            skill.meta.training = training_meta(&trainer, opts, train_s, episode);
+            skill.meta.training = training_meta(&run, opts, train_s, episode);
             (skill, episode)
         }
         None => {
-            let done = trainer.episodes_done();
-            (
-                trainer.skill(training_meta(&trainer, opts, train_s, done), false),
-                done,
-            )
+            let done = run.episodes_done();
+            (run.skill(training_meta(&run, opts, train_s, done)), done)
         }
     };
-    let evaluation = evaluate(&skill.actor, trainer.sim(), &opts.eval, None)?;
+    let evaluation = evaluate(&skill.actor, run.sim(), &opts.eval, None)?;
     Ok(TrainedSkill {
         skill,
         curve,
         evaluation,
         probes,
         selected_episode,
-        episodes: trainer.episodes_done(),
+        episodes: run.episodes_done(),
         train_s,
     })
 }

@@ -6,8 +6,9 @@ use std::path::Path;
 
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
+use skillgraph_nn::optim::Adam;
+use skillgraph_sim::{SimConfig, Task, ACT_DIM};
 
-use crate::adam::{Adam, AdamConfig};
 use crate::maddpg::{LearnerState, PAPER_LR_ACTOR, PAPER_LR_CRITIC};
 use crate::mlp::{Dense, Mlp, MlpSpec, NetShape, OutputActivation};
 use crate::MarlError;
@@ -28,6 +29,23 @@ pub struct SkillMeta {
     pub task: Vec<f64>,
     /// Training configuration and summary (free-form JSON).
     pub training: serde_json::Value,
+}
+
+impl SkillMeta {
+    /// The features of a skill trained in `sim` (its environment `(boundary, L)` and its
+    /// family's task vector), with `training` as its training record.
+    pub fn of_sim(sim: &SimConfig, training: serde_json::Value) -> Self {
+        let task = match &sim.task {
+            Task::Flocking(f) => vec![sim.v_max, sim.v_min, f.d_ref, sim.r_perc],
+            Task::Adversarial(a) => vec![sim.v_max, sim.v_min, a.delta_h, a.n_o as f64, a.r_atta],
+        };
+        Self {
+            family: sim.family().name().to_string(),
+            env: vec![sim.boundary.feature(), sim.length],
+            task,
+            training,
+        }
+    }
 }
 
 /// Target networks and optimiser moments: present in trainer checkpoints, so a fine-tuning run
@@ -233,7 +251,7 @@ fn read_adam(
     meta: &HashMap<String, String>,
     name: &str,
     spec: MlpSpec,
-    config: AdamConfig,
+    lr: f64,
 ) -> Result<Adam, MarlError> {
     let step = meta
         .get(&format!("adam_{name}_step"))
@@ -241,8 +259,11 @@ fn read_adam(
         .parse()
         .map_err(|_| format_err(format!("metadata `adam_{name}_step` is not an integer")))?;
     let m = read_like(st, &format!("adam.{name}.m"), spec)?;
-    let v = read_like(st, &format!("adam.{name}.v"), spec)?;
-    Ok(Adam { config, step, m, v })
+    let mut adam = Adam::new(m.iter().map(Vec::len), lr as f32);
+    adam.m = m;
+    adam.v = read_like(st, &format!("adam.{name}.v"), spec)?;
+    adam.set_steps(step);
+    Ok(adam)
 }
 
 impl Skill {
@@ -310,7 +331,7 @@ impl Skill {
                 ("actor", &t.actor_opt, &self.actor),
                 ("critic", &t.critic_opt, &t.target_critic),
             ] {
-                meta.insert(format!("adam_{name}_step"), opt.step.to_string());
+                meta.insert(format!("adam_{name}_step"), opt.steps().to_string());
                 tensors_like(
                     &format!("adam.{name}.m"),
                     net,
@@ -391,22 +412,12 @@ impl Skill {
             None => None,
         };
         let trainer = match (&critic, st.tensor("target_actor.fc1.weight").is_ok()) {
-            (Some(critic), true) => {
-                let actor_cfg = AdamConfig {
-                    lr: PAPER_LR_ACTOR,
-                    max_grad_norm: None,
-                };
-                let critic_cfg = AdamConfig {
-                    lr: PAPER_LR_CRITIC,
-                    max_grad_norm: None,
-                };
-                Some(TrainerState {
-                    target_actor: read_mlp(&st, "target_actor", actor_spec)?,
-                    target_critic: read_mlp(&st, "target_critic", *critic.spec())?,
-                    actor_opt: read_adam(&st, &meta, "actor", actor_spec, actor_cfg)?,
-                    critic_opt: read_adam(&st, &meta, "critic", *critic.spec(), critic_cfg)?,
-                })
-            }
+            (Some(critic), true) => Some(TrainerState {
+                target_actor: read_mlp(&st, "target_actor", actor_spec)?,
+                target_critic: read_mlp(&st, "target_critic", *critic.spec())?,
+                actor_opt: read_adam(&st, &meta, "actor", actor_spec, PAPER_LR_ACTOR)?,
+                critic_opt: read_adam(&st, &meta, "critic", *critic.spec(), PAPER_LR_CRITIC)?,
+            }),
             _ => None,
         };
         let layers = |m: &Mlp| m.layers().len();
@@ -464,6 +475,45 @@ impl Skill {
         let bytes = std::fs::read(path).map_err(|e| MarlError::io(path, e))?;
         Self::from_bytes(&bytes)
     }
+
+    /// The skill file at `path` for acting in `sim`: [`Skill::load`], then [`fit_simulator`].
+    pub fn load_for(path: &Path, sim: &mut SimConfig) -> Result<Self, MarlError> {
+        let skill = Self::load(path)?;
+        fit_simulator(sim, skill.obs_dim(), skill.act_dim())
+            .map_err(|e| MarlError::Config(format!("{}: the skill {e}", path.display())))?;
+        Ok(skill)
+    }
+}
+
+/// An actor that cannot act in a simulator: its widths and the simulator's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("maps {obs_dim} observations to {act_dim} actions, this simulator needs {sim_obs_dim} → {sim_act_dim}")]
+pub struct DimensionMismatch {
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub sim_obs_dim: usize,
+    pub sim_act_dim: usize,
+}
+
+/// Sets `sim` up for an actor of `obs_dim → act_dim` — an adversarial skill observes as it was
+/// trained, 28 values or 32 with health — and checks that the actor reads what `sim` observes
+/// and writes its [`ACT_DIM`] actions.
+pub fn fit_simulator(
+    sim: &mut SimConfig,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Result<(), DimensionMismatch> {
+    // A width no layout gives is reported by the check below.
+    let _ = sim.match_obs_dim(obs_dim);
+    if obs_dim != sim.obs_dim() || act_dim != ACT_DIM {
+        return Err(DimensionMismatch {
+            obs_dim,
+            act_dim,
+            sim_obs_dim: sim.obs_dim(),
+            sim_act_dim: ACT_DIM,
+        });
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -472,6 +522,32 @@ mod tests {
     use crate::mlp::NetShape;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn fitting_an_adversarial_simulator_takes_the_skills_health_layout() {
+        let task = [1.0, 0.0, 1.0, 3.0, 0.3];
+        let mut sim = SimConfig::from_features(&[1.0, 6.0], "adversarial", &task).unwrap();
+        fit_simulator(&mut sim, 32, ACT_DIM).unwrap();
+        assert_eq!(sim.obs_dim(), 32, "health observed");
+        fit_simulator(&mut sim, 28, ACT_DIM).unwrap();
+        assert_eq!(sim.obs_dim(), 28, "health not observed");
+        let e = fit_simulator(&mut sim, 29, ACT_DIM).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "maps 29 observations to 2 actions, this simulator needs 28 → 2"
+        );
+        assert!(fit_simulator(&mut sim, 28, 3).is_err(), "three actions");
+    }
+
+    #[test]
+    fn skill_meta_of_a_simulator_holds_its_features() {
+        let task = [1.0, 0.0, 0.4, 3.0];
+        let sim = SimConfig::from_features(&[1.0, 6.0], "flocking", &task).unwrap();
+        let meta = SkillMeta::of_sim(&sim, serde_json::Value::Null);
+        assert_eq!(meta.family, "flocking");
+        assert_eq!(meta.env, [1.0, 6.0]);
+        assert_eq!(meta.task, task);
+    }
 
     fn meta() -> SkillMeta {
         SkillMeta {
@@ -492,7 +568,7 @@ mod tests {
             &LearnerState::init(28, 2, &config, &mut ChaCha8Rng::seed_from_u64(2)).actor,
             0.3,
         );
-        state.actor_opt.step = 17;
+        state.actor_opt.set_steps(17);
         state.critic_opt.m[0][3] = 0.25;
         state
     }

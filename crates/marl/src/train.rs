@@ -3,12 +3,12 @@
 
 use std::time::Instant;
 
-use rand::{RngCore, SeedableRng};
+use rand::RngCore;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use skillgraph_nn::optim::Adam;
 use skillgraph_sim::{BatchEnv, Family, SimConfig};
 
-use crate::adam::Adam;
 use crate::buffer::{Batch, ReplayBuffer, PAPER_CAPACITY};
 use crate::exploration::Exploration;
 use crate::maddpg::{
@@ -16,7 +16,8 @@ use crate::maddpg::{
 };
 use crate::mlp::Mlp;
 use crate::rollout::GroupActor;
-use crate::skill::{Skill, SkillMeta};
+use crate::seed::stream;
+use crate::skill::{fit_simulator, Skill, SkillMeta};
 use crate::MarlError;
 
 /// Flocking training episodes (paper table, SIM_MARL.md §8.6, §8.9).
@@ -191,12 +192,6 @@ pub struct Trainer {
     episodes_done: usize,
 }
 
-fn stream(seed: u64, id: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(id);
-    rng
-}
-
 impl Trainer {
     /// A run from freshly initialised networks (behaviour-cloned first if
     /// [`TrainConfig::imitation`] is set).
@@ -223,21 +218,14 @@ impl Trainer {
         mut config: TrainConfig,
         skill: Skill,
     ) -> Result<Self, MarlError> {
-        // An adversarial skill trained with health observed keeps that layout (checked below).
-        let _ = sim.match_obs_dim(skill.obs_dim());
+        fit_simulator(&mut sim, skill.obs_dim(), skill.act_dim())
+            .map_err(|e| MarlError::Config(format!("the base skill {e}")))?;
         // The warm start belongs to training from scratch: a fine-tuned skill already acts, and
         // its critic (if any) already values its actions.
         if config.imitation.take().is_some() {
             config.critic_warmup_episodes = 0;
         }
         let (obs_dim, act_dim) = (sim.obs_dim(), skillgraph_sim::ACT_DIM);
-        if skill.obs_dim() != obs_dim || skill.act_dim() != act_dim {
-            return Err(MarlError::Config(format!(
-                "the base skill maps {} observations to {} actions, this simulator needs {obs_dim} → {act_dim}",
-                skill.obs_dim(),
-                skill.act_dim()
-            )));
-        }
         config.maddpg.actor = skill.actor.spec().shape;
         let state = match skill.critic {
             Some(critic) => {
@@ -246,14 +234,15 @@ impl Trainer {
                 if let Some(t) = skill.trainer {
                     state.target_actor = t.target_actor;
                     state.target_critic = t.target_critic;
-                    state.actor_opt = Adam {
-                        config: state.actor_opt.config,
-                        ..t.actor_opt
-                    };
-                    state.critic_opt = Adam {
-                        config: state.critic_opt.config,
-                        ..t.critic_opt
-                    };
+                    // The moments and counts resume; the learning rates are this run's.
+                    for (opt, saved) in [
+                        (&mut state.actor_opt, t.actor_opt),
+                        (&mut state.critic_opt, t.critic_opt),
+                    ] {
+                        let lr = opt.lr;
+                        *opt = saved;
+                        opt.lr = lr;
+                    }
                 }
                 state
             }
@@ -359,11 +348,8 @@ impl Trainer {
             ));
         }
         let mut opt = Adam::new(
-            self.learner.actor(),
-            crate::adam::AdamConfig {
-                lr: imitation.lr,
-                max_grad_norm: None,
-            },
+            self.learner.actor().tensors().map(<[f32]>::len),
+            imitation.lr as f32,
         );
         let batch = self.config.maddpg.batch_size.min(rows);
         let (mut bo, mut ba) = (
@@ -396,27 +382,7 @@ impl Trainer {
 
     /// The current policy as a skill; `with_trainer` adds targets and Adam (a checkpoint).
     pub fn skill(&self, training: serde_json::Value, with_trainer: bool) -> Skill {
-        let env = vec![self.sim.boundary.feature(), self.sim.length];
-        let task = match &self.sim.task {
-            skillgraph_sim::Task::Flocking(f) => {
-                vec![self.sim.v_max, self.sim.v_min, f.d_ref, self.sim.r_perc]
-            }
-            skillgraph_sim::Task::Adversarial(a) => {
-                vec![
-                    self.sim.v_max,
-                    self.sim.v_min,
-                    a.delta_h,
-                    a.n_o as f64,
-                    a.r_atta,
-                ]
-            }
-        };
-        let meta = SkillMeta {
-            family: self.sim.family().name().to_string(),
-            env,
-            task,
-            training,
-        };
+        let meta = SkillMeta::of_sim(&self.sim, training);
         Skill::from_learner(meta, self.learner.state(), with_trainer)
     }
 

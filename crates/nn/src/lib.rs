@@ -1,6 +1,7 @@
 //! The one f32 multi-layer perceptron of the project, shared by the skill graph's encoders
 //! (`skillgraph-graph`) and the swarm policies (`skillgraph-marl`): dense layers in PyTorch's
-//! layout, their activations, and one checked matrix product on one GEMM crate. The training
+//! layout, their activations, one checked matrix product on one GEMM crate, and the optimisers
+//! both train with ([`optim`]). The training
 //! passes of both crates (the graph's hand-written step, local-MADDPG's backward pass) record
 //! their own activations for the backward pass but multiply through the same [`matmul`].
 
@@ -8,6 +9,7 @@ pub mod activation;
 pub mod dense;
 pub mod matmul;
 pub mod mlp;
+pub mod optim;
 
 pub use activation::{tanh, Activation, LEAKY_SLOPE};
 pub use dense::Dense;

@@ -12,9 +12,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
+use skillgraph_nn::optim::{clip_grad_norm, Adam};
 
-use super::math::{clip_grad_norm, clipped_surrogate, huber, normalise_advantages, ValueNorm};
-use super::nets::{orthogonal_mlp, Adam};
+use super::math::{clipped_surrogate, huber, normalise_advantages, ValueNorm};
+use super::nets::orthogonal_mlp;
 use super::MappoConfig;
 use crate::mlp::{Mlp, MlpSpec, OutputActivation, Workspace};
 use crate::network::{matrix, scalar, with_ones, Network};
@@ -167,11 +168,12 @@ impl Mappo {
             Head::Discrete { .. } => Vec::new(),
         };
         let actor_opt = Adam::new(
-            actor_params(&actor, &log_std).iter().map(Vec::as_slice),
-            config.actor_lr,
-            config.adam_eps,
-        );
-        let critic_opt = Adam::new(critic.tensors(), config.critic_lr, config.adam_eps);
+            actor_params(&actor, &log_std).iter().map(Vec::len),
+            config.actor_lr as f32,
+        )
+        .with_eps(config.adam_eps as f32);
+        let critic_opt = Adam::new(critic.tensors().map(<[f32]>::len), config.critic_lr as f32)
+            .with_eps(config.adam_eps as f32);
         Ok(Self {
             config,
             head,
@@ -355,7 +357,7 @@ impl Mappo {
                     let params = actor
                         .tensors_mut()
                         .chain((!ls.is_empty()).then_some(ls.as_mut_slice()));
-                    actor_opt.step(params, &g);
+                    actor_opt.step_tensors(params, &g);
                 }
                 actor_net.load(&self.actor)?;
                 if !self.log_std.is_empty() {
@@ -379,7 +381,7 @@ impl Mappo {
                 let grads = value_loss.backward()?;
                 let mut g = critic_net.gradients(&grads)?;
                 stats.critic_grad_norm += clip_grad_norm(&mut g, self.config.max_grad_norm);
-                self.critic_opt.step(self.critic.tensors_mut(), &g);
+                self.critic_opt.step_tensors(self.critic.tensors_mut(), &g);
                 critic_net.load(&self.critic)?;
 
                 stats.policy_loss += f64::from(scalar(&policy_loss)?);
@@ -477,8 +479,8 @@ impl Mappo {
             share_dim: self.share_dim(),
             value_norm: self.value_norm,
             updates: self.updates,
-            actor_opt_step: self.actor_opt.step,
-            critic_opt_step: self.critic_opt.step,
+            actor_opt_step: self.actor_opt.steps(),
+            critic_opt_step: self.critic_opt.steps(),
         };
         let metadata = HashMap::from([
             ("format".to_string(), CHECKPOINT_FORMAT.to_string()),
@@ -552,7 +554,7 @@ impl Mappo {
             for (i, t) in opt.v.iter_mut().enumerate() {
                 *t = read(&format!("{name}.v.{i}"), t.len())?;
             }
-            opt.step = step;
+            opt.set_steps(step);
         }
         fresh.value_norm = state.value_norm;
         fresh.updates = state.updates;

@@ -1,5 +1,5 @@
 //! The arithmetic of MAPPO (SIM_MARL.md §8.9, §8.10): generalised advantage estimation, the PPO
-//! clipped surrogate, the Huber value loss, value normalisation and gradient-norm clipping.
+//! clipped surrogate, the Huber value loss, and value normalisation.
 
 use candle_core::Tensor;
 use serde::{Deserialize, Serialize};
@@ -78,22 +78,6 @@ pub fn huber(error: &Tensor, delta: f64) -> Result<Tensor, MarlError> {
     let lin = (&abs - &quad)?;
     let loss = ((quad.sqr()? * 0.5)? + (lin * delta)?)?;
     Ok(loss.mean_all()?)
-}
-
-/// Scales `grads` so that their global L2 norm is at most `max_norm` (PyTorch
-/// `clip_grad_norm_`, factor `max_norm / (norm + 1e-6)`); returns the norm before clipping.
-pub fn clip_grad_norm(grads: &mut [Vec<f32>], max_norm: f64) -> f64 {
-    let norm = grads
-        .iter()
-        .flatten()
-        .map(|&g| f64::from(g) * f64::from(g))
-        .sum::<f64>()
-        .sqrt();
-    if norm > max_norm {
-        let scale = (max_norm / (norm + 1e-6)) as f32;
-        grads.iter_mut().flatten().for_each(|g| *g *= scale);
-    }
-    norm
 }
 
 /// Running value normalisation (MAPPO `ValueNorm`): exponentially weighted mean and mean square
@@ -255,17 +239,6 @@ mod tests {
         flat.update(&[4.0, 4.0]);
         let (mean, var) = flat.mean_var();
         assert!((mean - 4.0).abs() < 1e-9 && var == 1e-2, "{mean} {var}");
-    }
-
-    #[test]
-    fn gradient_norm_clipping_scales_to_the_bound() {
-        let mut g = vec![vec![3.0f32], vec![4.0]];
-        let norm = clip_grad_norm(&mut g, 1.0);
-        assert!((norm - 5.0).abs() < 1e-9);
-        assert!(close(g[0][0], 0.6, 1e-6) && close(g[1][0], 0.8, 1e-6));
-        let mut small = vec![vec![0.1f32]];
-        clip_grad_norm(&mut small, 1.0);
-        assert_eq!(small, vec![vec![0.1]]);
     }
 
     #[test]

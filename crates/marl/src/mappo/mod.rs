@@ -4,8 +4,9 @@
 //! clipping and orthogonal initialisation; discrete (high-level skill choice) and Gaussian
 //! (low-level force) action heads.
 //!
-//! - [`math`]: GAE, the clipped surrogate, Huber loss, value normalisation, norm clipping;
-//! - [`nets`]: orthogonal initialisation and Adam with MAPPO's ε;
+//! - [`math`]: GAE, the clipped surrogate, Huber loss, value normalisation;
+//! - [`nets`]: orthogonal initialisation (Adam with MAPPO's ε and norm clipping are
+//!   `skillgraph_nn::optim`'s);
 //! - [`learner`]: the networks, acting, the PPO update and checkpoints;
 //! - [`train`]: low-level skill training on the simulator (`skill train --algo mappo`).
 //!

@@ -1,9 +1,7 @@
-//! MAPPO's networks: orthogonal initialisation of the shared [`Mlp`] type (biases 0), the Adam
-//! optimiser with its own ε (MAPPO uses 1e-5, §8.10) over a list of parameter tensors.
+//! MAPPO's networks: orthogonal initialisation of the shared [`Mlp`] type (biases 0).
 
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use serde::{Deserialize, Serialize};
 
 use crate::mlp::{Dense, Mlp, MlpSpec, LEAKY_SLOPE};
 
@@ -65,52 +63,6 @@ pub fn orthogonal_mlp(spec: MlpSpec, output_gain: f64, rng: &mut ChaCha8Rng) -> 
         })
         .collect();
     Mlp::from_layers(spec, layers).expect("layer_dims chain input → … → output")
-}
-
-/// Adam (PyTorch semantics, no weight decay) over a fixed list of parameter tensors.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Adam {
-    pub lr: f64,
-    pub eps: f64,
-    pub step: u64,
-    pub m: Vec<Vec<f32>>,
-    pub v: Vec<Vec<f32>>,
-}
-
-/// Adam β₁, β₂ (PyTorch defaults, as MAPPO).
-const BETAS: (f64, f64) = (0.9, 0.999);
-
-impl Adam {
-    /// Zero moments shaped like `params`.
-    pub fn new<'a>(params: impl Iterator<Item = &'a [f32]>, lr: f64, eps: f64) -> Self {
-        let m: Vec<Vec<f32>> = params.map(|p| vec![0.0; p.len()]).collect();
-        Self {
-            lr,
-            eps,
-            step: 0,
-            v: m.clone(),
-            m,
-        }
-    }
-
-    /// θ ← θ − lr·m̂/(√v̂ + ε), `params` and `grads` in the same order as at construction.
-    pub fn step<'a>(&mut self, params: impl Iterator<Item = &'a mut [f32]>, grads: &[Vec<f32>]) {
-        self.step += 1;
-        let t = self.step as i32;
-        let (b1, b2) = BETAS;
-        let bias1 = 1.0 - b1.powi(t);
-        let bias2_sqrt = (1.0 - b2.powi(t)).sqrt();
-        let step_size = (self.lr / bias1) as f32;
-        let (b1, b2, eps) = (b1 as f32, b2 as f32, self.eps as f32);
-        let inv = (1.0 / bias2_sqrt) as f32;
-        for (((p, g), m), v) in params.zip(grads).zip(&mut self.m).zip(&mut self.v) {
-            for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                *m = b1 * *m + (1.0 - b1) * g;
-                *v = b2 * *v + (1.0 - b2) * g * g;
-                *p -= step_size * *m / (v.sqrt() * inv + eps);
-            }
-        }
-    }
 }
 
 #[cfg(test)]
@@ -175,16 +127,5 @@ mod tests {
             let n: f32 = row.iter().map(|w| w * w).sum::<f32>().sqrt();
             assert!((n - 0.01).abs() < 1e-6, "{n}");
         }
-    }
-
-    #[test]
-    fn adam_first_step_moves_by_lr() {
-        let mut p = vec![vec![1.0f32, -2.0]];
-        let mut adam = Adam::new(p.iter().map(Vec::as_slice), 0.1, 1e-5);
-        adam.step(p.iter_mut().map(Vec::as_mut_slice), &[vec![4.0, -0.5]]);
-        assert!(
-            (p[0][0] - 0.9).abs() < 1e-5 && (p[0][1] + 1.9).abs() < 1e-5,
-            "{p:?}"
-        );
     }
 }

@@ -4,10 +4,10 @@
 //! the mean observation of its alive teammates), whole-episode rollouts, one PPO update per
 //! round. The result is an ordinary skill file (deterministic actor = the tanh mean).
 
-use std::path::PathBuf;
+use std::path::Path;
 use std::time::Instant;
 
-use rand::{RngCore, SeedableRng};
+use rand::RngCore;
 use rand_chacha::ChaCha8Rng;
 use serde_json::json;
 use skillgraph_sim::{BatchEnv, Family, Outcome, SimConfig};
@@ -15,10 +15,9 @@ use skillgraph_sim::{BatchEnv, Family, Outcome, SimConfig};
 use super::learner::{Head, Mappo, PpoBatch};
 use super::math::gae;
 use super::MappoConfig;
-use crate::curve::Curve;
-use crate::evaluate::{evaluate, EvalConfig};
-use crate::mlp::Workspace;
-use crate::run::{Probe, ProbePoint, TrainedSkill};
+use crate::mlp::{Mlp, Workspace};
+use crate::run::TrainingRun;
+use crate::seed::stream;
 use crate::skill::{Skill, SkillMeta};
 use crate::train::RoundLog;
 use crate::MarlError;
@@ -27,12 +26,6 @@ const STREAM_INIT: u64 = 10;
 const STREAM_ENV: u64 = 11;
 const STREAM_ACT: u64 = 12;
 const STREAM_UPDATE: u64 = 13;
-
-fn stream(seed: u64, id: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(id);
-    rng
-}
 
 /// The critic's input for one agent: its observation and the mean observation of the rows.
 pub fn share_obs(obs: &[f32], obs_dim: usize, out: &mut Vec<f32>) {
@@ -131,26 +124,8 @@ impl MappoTrainer {
     /// The current deterministic policy as a skill (actor only: the MAPPO critic reads a wider
     /// state than a local-MADDPG critic, so it lives in the checkpoint instead).
     pub fn skill(&self, training: serde_json::Value) -> Skill {
-        let env = vec![self.sim.boundary.feature(), self.sim.length];
-        let task = match &self.sim.task {
-            skillgraph_sim::Task::Flocking(f) => {
-                vec![self.sim.v_max, self.sim.v_min, f.d_ref, self.sim.r_perc]
-            }
-            skillgraph_sim::Task::Adversarial(a) => vec![
-                self.sim.v_max,
-                self.sim.v_min,
-                a.delta_h,
-                a.n_o as f64,
-                a.r_atta,
-            ],
-        };
         Skill {
-            meta: SkillMeta {
-                family: self.sim.family().name().to_string(),
-                env,
-                task,
-                training,
-            },
+            meta: SkillMeta::of_sim(&self.sim, training),
             actor: self.learner.actor.clone(),
             critic: None,
             trainer: None,
@@ -314,88 +289,48 @@ impl MappoTrainer {
     }
 }
 
-/// Where to checkpoint and how to evaluate a MAPPO run.
-#[derive(Debug, Clone, Default)]
-pub struct MappoRunOptions {
-    /// Full learner checkpoint ([`Mappo::save`]) every `checkpoint_every` episodes and at the end.
-    pub checkpoint: Option<PathBuf>,
-    pub eval: EvalConfig,
-    pub probe: Option<Probe>,
-}
+impl TrainingRun for MappoTrainer {
+    const ALGORITHM: &'static str = "mappo";
 
-fn training_meta(t: &MappoTrainer, train_s: f64, episode: usize) -> serde_json::Value {
-    json!({
-        "algorithm": "mappo",
-        "episodes": t.episodes_done(),
-        "selected_episode": episode,
-        "train_seconds": train_s,
-        "config": t.config(),
-        "n_envs": t.n_envs,
-        "sim": t.sim(),
-    })
-}
-
-/// Trains until the episode budget, calling `on_round` after every round; then evaluates the
-/// shipped policy (the last one, or the best probe with `keep_best`).
-pub fn run(
-    mut trainer: MappoTrainer,
-    opts: &MappoRunOptions,
-    mut on_round: impl FnMut(&RoundLog),
-) -> Result<TrainedSkill, MarlError> {
-    let started = Instant::now();
-    let mut curve = Curve::default();
-    let mut probes = Vec::new();
-    let mut best: Option<(f64, usize, Skill)> = None;
-    let every = trainer.config.checkpoint_every.max(1);
-    let crossed = |a: usize, b: usize, step: usize| a / step != b / step;
-    while !trainer.finished() {
-        let before = trainer.episodes_done();
-        let log = trainer.train_round()?;
-        on_round(&log);
-        curve.push(log);
-        let (done, finished) = (trainer.episodes_done(), trainer.finished());
-        if let Some(probe) = &opts.probe {
-            if crossed(before, done, probe.every.max(1)) || finished {
-                let evaluation = evaluate(&trainer.learner.actor, &trainer.sim, &probe.eval, None)?;
-                probes.push(ProbePoint {
-                    episode: done,
-                    evaluation,
-                });
-                let score = evaluation.score();
-                if probe.keep_best && best.as_ref().is_none_or(|(s, _, _)| score > *s) {
-                    let meta = training_meta(&trainer, started.elapsed().as_secs_f64(), done);
-                    best = Some((score, done, trainer.skill(meta)));
-                }
-            }
-        }
-        if let Some(path) = &opts.checkpoint {
-            if crossed(before, done, every) || finished {
-                let meta = training_meta(&trainer, started.elapsed().as_secs_f64(), done);
-                trainer.learner.save(path, &meta)?;
-            }
-        }
+    fn train_round(&mut self) -> Result<RoundLog, MarlError> {
+        MappoTrainer::train_round(self)
     }
-    let train_s = started.elapsed().as_secs_f64();
-    let (skill, selected_episode) = match best {
-        Some((_, episode, mut skill)) => {
-            skill.meta.training = training_meta(&trainer, train_s, episode);
-            (skill, episode)
-        }
-        None => {
-            let done = trainer.episodes_done();
-            (trainer.skill(training_meta(&trainer, train_s, done)), done)
-        }
-    };
-    let evaluation = evaluate(&skill.actor, &trainer.sim, &opts.eval, None)?;
-    Ok(TrainedSkill {
-        skill,
-        curve,
-        evaluation,
-        probes,
-        selected_episode,
-        episodes: trainer.episodes_done(),
-        train_s,
-    })
+
+    fn episodes_done(&self) -> usize {
+        self.episodes_done
+    }
+
+    fn finished(&self) -> bool {
+        MappoTrainer::finished(self)
+    }
+
+    fn checkpoint_every(&self) -> usize {
+        self.config.checkpoint_every
+    }
+
+    fn sim(&self) -> &SimConfig {
+        &self.sim
+    }
+
+    fn actor(&self) -> &Mlp {
+        &self.learner.actor
+    }
+
+    fn skill(&self, training: serde_json::Value) -> Skill {
+        MappoTrainer::skill(self, training)
+    }
+
+    /// The full learner ([`Mappo::save`]): its critic reads a wider state than a skill's.
+    fn save_checkpoint(&self, path: &Path, training: &serde_json::Value) -> Result<(), MarlError> {
+        self.learner.save(path, training)
+    }
+
+    fn settings(&self) -> serde_json::Map<String, serde_json::Value> {
+        serde_json::Map::from_iter([
+            ("config".to_string(), json!(self.config)),
+            ("n_envs".to_string(), json!(self.n_envs)),
+        ])
+    }
 }
 
 #[cfg(test)]

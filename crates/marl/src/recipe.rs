@@ -1,4 +1,4 @@
-//! The skill library's training conventions (docs/library.md): the simulator and probe schedule
+//! The skill library's training recipe (docs/library.md): the simulator and probe schedule
 //! every library skill is trained with, shared with refine jobs so refined skills compare.
 
 use skillgraph_sim::{Boundary, Family, SimConfig, Task};
