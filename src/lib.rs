@@ -1,6 +1,7 @@
 //! skillgraph: a service that picks, blends or refines multi-agent skills with a TransH skill
-//! graph (Zhu et al., RA-L 2025). This crate is the command line (`cli`) and the benchmarks
-//! (`bench`); every layer below is a crate of its own, re-exported here under its layer's name.
+//! graph (Zhu et al., RA-L 2025). This crate is the command line (`cli`), the benchmarks (`bench`)
+//! and the model registry they share (`registry`); every layer below is a crate of its own,
+//! re-exported here under its layer's name.
 
 pub use skillgraph_api as api;
 pub use skillgraph_graph as graph;
@@ -13,3 +14,4 @@ pub use skillgraph_worker as worker;
 
 pub mod bench;
 pub mod cli;
+pub mod registry;

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 
-use crate::cli::graph::Paths;
+use crate::registry::{Paths, Registry};
 use crate::graph::library::{ClassValue, SkillEntry, TaskClass};
 use crate::graph::train::{train, train_warm};
 use crate::graph::{DecisionConfig, GraphModel, Library, Query, TrainConfig};
@@ -231,7 +231,7 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     let library = Library::load(&args.paths.library)?;
     let protocol = args.loss.map(TrainConfig::with_loss).unwrap_or_default();
     let stored = if args.reuse_model {
-        crate::cli::graph::find_model(&args.paths, &library)?
+        Registry::open(&args.paths)?.active_model(&library)
     } else {
         None
     };

@@ -1,30 +1,18 @@
-//! `skillgraph graph train|plot` and `skillgraph query`: train the skill graph on the library in
-//! `skills/`, keep model versions under `data/models/`, and answer queries from the command line.
+//! `skillgraph graph train|plot` and `skillgraph query`: train the skill graph on the stored
+//! library, activate it in the same database `serve` uses, and answer queries from the command line.
 
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::InputError;
 use crate::graph::decision::DecisionKind;
 use crate::graph::encoder::Activation;
 use crate::graph::model::SHIPPED_MODEL_FILE;
-use crate::graph::train::{curve_csv, plot_curve, train, LossPreset, TrainProgress};
-use crate::graph::{
-    DecisionConfig, FeatureInput, GraphError, GraphModel, Library, Query, QueryResult, TrainConfig,
-};
-
-/// Where the library and the models live.
-#[derive(Debug, Clone, Args)]
-pub struct Paths {
-    /// Library directory (manifest + skill weights).
-    #[arg(long, default_value = "skills", env = "SKILLGRAPH_LIBRARY")]
-    pub library: PathBuf,
-    /// Data directory; models are kept in `<data>/models/<version>/`.
-    #[arg(long, default_value = "data", env = "SKILLGRAPH_DATA_DIR")]
-    pub data: PathBuf,
-}
+use crate::graph::train::{plot_curve, LossPreset};
+use crate::graph::{DecisionConfig, FeatureInput, GraphError, Query, QueryResult, TrainConfig};
+pub use crate::registry::{model_for, Paths};
+use crate::registry::Registry;
 
 #[derive(Debug, Subcommand)]
 pub enum GraphCommand {
@@ -38,6 +26,10 @@ pub enum GraphCommand {
         /// which `serve` imports on first start when it matches the library.
         #[arg(long)]
         ship: bool,
+        /// Also write the model to this safetensors file (the export format `bench http --model`
+        /// and `graph.import_model` read).
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
     },
     /// Plot a model's loss curve, and the top-16 scores of a query if one is given.
     Plot {
@@ -216,112 +208,19 @@ fn cli_error(err: GraphError) -> anyhow::Error {
     }
 }
 
-fn load_library(paths: &Paths) -> anyhow::Result<Library> {
-    Library::load(&paths.library).map_err(|e| InputError::new(format!("--library: {e}")).into())
-}
-
-fn models_dir(paths: &Paths) -> PathBuf {
-    paths.data.join("models")
-}
-
-/// The newest stored model trained on exactly this library, else the library's shipped model
-/// if it matches, if any.
-pub fn find_model(paths: &Paths, library: &Library) -> anyhow::Result<Option<GraphModel>> {
-    let shipped = || GraphModel::load(&paths.library.join(SHIPPED_MODEL_FILE), library).ok();
-    let dir = models_dir(paths);
-    let Ok(entries) = std::fs::read_dir(&dir) else {
-        return Ok(shipped());
-    };
-    let mut candidates: Vec<(std::time::SystemTime, PathBuf)> = entries
-        .filter_map(|e| e.ok())
-        .map(|e| e.path().join("model.safetensors"))
-        .filter_map(|p| Some((p.metadata().ok()?.modified().ok()?, p)))
-        .collect();
-    candidates.sort();
-    for (_, path) in candidates.into_iter().rev() {
-        if let Ok(model) = GraphModel::load(&path, library) {
-            return Ok(Some(model));
-        }
-    }
-    Ok(shipped())
-}
-
-fn progress_bar(iterations: usize) -> ProgressBar {
-    let bar = ProgressBar::new(iterations as u64);
-    bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
-    bar.set_style(
-        ProgressStyle::with_template(
-            "training graph {bar:30} {pos}/{len} iterations {msg} [{elapsed_precise}]",
-        )
-        .expect("valid template"),
-    );
-    bar
-}
-
-/// Trains a model, stores it with its loss curve (CSV + PNG), and returns it.
-pub fn train_and_store(
-    paths: &Paths,
-    library: &Library,
-    cfg: &TrainConfig,
-) -> anyhow::Result<GraphModel> {
-    let bar = progress_bar(cfg.iterations);
-    let mut report = |p: &TrainProgress| {
-        bar.set_position(p.iteration as u64);
-        bar.set_message(format!(
-            "loss {:.4} (ranking {:.4}, score {:.4}, calibration {:.4})",
-            p.losses.total, p.losses.ranking, p.losses.score, p.losses.calibration
-        ));
-    };
-    let model = train(library, cfg, &mut report).map_err(cli_error)?;
-    bar.finish_and_clear();
-    let dir = models_dir(paths).join(model.version());
-    model.save(&dir.join("model.safetensors"))?;
-    std::fs::write(dir.join("loss.csv"), curve_csv(&model.meta().curve))?;
-    plot_curve(&model.meta().curve, &dir.join("loss.png"))?;
-    let q = model.quality();
-    let s = &model.meta().stats;
-    eprintln!(
-        "model {} trained in {:.1} s ({} iterations, {} steps{}); class centres first with S ≥ 0.95: {}/{}; in-class points selected: {}/{}; saved in {}",
-        model.version(),
-        s.seconds,
-        s.iterations_run,
-        s.steps,
-        if s.stopped_early { ", quality reached" } else { "" },
-        q.centres_first,
-        q.skills,
-        q.in_class_selected,
-        q.in_class_points,
-        dir.display()
-    );
-    Ok(model)
-}
-
-/// The stored model for the current library, training one first if there is none.
-pub fn model_for(paths: &Paths, library: &Library) -> anyhow::Result<GraphModel> {
-    match find_model(paths, library)? {
-        Some(model) => Ok(model),
-        None => {
-            eprintln!(
-                "no trained graph model for the current library; training one (default protocol)"
-            );
-            train_and_store(paths, library, &TrainConfig::default())
-        }
-    }
-}
-
 pub fn run(command: GraphCommand) -> anyhow::Result<()> {
     match command {
         GraphCommand::Train {
             paths,
             protocol,
             ship,
+            out,
         } => {
-            let library = load_library(&paths)?;
-            let model = train_and_store(&paths, &library, &protocol.config())?;
-            if ship {
-                let path = paths.library.join(SHIPPED_MODEL_FILE);
-                model.save(&path)?;
-                eprintln!("shipped model written to {}", path.display());
+            let model = Registry::open(&paths)?.train(&protocol.config())?;
+            let shipped = ship.then(|| paths.library.join(SHIPPED_MODEL_FILE));
+            for path in shipped.iter().chain(out.iter()) {
+                model.save(path)?;
+                eprintln!("model written to {}", path.display());
             }
             println!("{}", model.version());
             Ok(())
@@ -346,8 +245,8 @@ pub fn run(command: GraphCommand) -> anyhow::Result<()> {
                 }),
                 _ => None,
             };
-            let library = load_library(&paths)?;
-            let model = model_for(&paths, &library)?;
+            let registry = Registry::open(&paths)?;
+            let model = registry.model_for(&registry.library()?)?;
             std::fs::create_dir_all(&out)?;
             let curve = out.join(format!("loss-{}.png", model.version()));
             plot_curve(&model.meta().curve, &curve)?;
@@ -411,12 +310,13 @@ fn print_table(r: &QueryResult) {
 }
 
 pub fn run_query(cmd: QueryCommand) -> anyhow::Result<()> {
-    let library = load_library(&cmd.paths)?;
+    let registry = Registry::open(&cmd.paths)?;
+    let library = registry.library()?;
     let query = cmd.query.to_query();
     // Validate before a possibly long training run.
     crate::graph::query::ParsedQuery::parse(&library.schema, &query, &DecisionConfig::default())
         .map_err(cli_error)?;
-    let model = model_for(&cmd.paths, &library)?;
+    let model = registry.model_for(&library)?;
     let result = model
         .query(&query, &DecisionConfig::default())
         .map_err(cli_error)?;

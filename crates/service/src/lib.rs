@@ -41,24 +41,7 @@ impl Service {
     /// Opens the database, imports the library on first start, loads (or imports) the active model,
     /// bootstraps the operator token and starts the first training run if no model exists.
     pub async fn start(config: Config) -> Result<Arc<Service>, ServiceError> {
-        std::fs::create_dir_all(&config.data_dir).map_err(|e| {
-            ServiceError::Internal(format!(
-                "cannot create data directory {}: {e}",
-                config.data_dir.display()
-            ))
-        })?;
-        let store = Store::open_at(&config.database().map_err(ServiceError::Internal)?).await?;
-        let batcher = batching::QueryBatcher::start(config.graph.decision.clone());
-        let service = Arc::new(Service {
-            config,
-            store,
-            models: ModelRegistry::default(),
-            training: Training::default(),
-            tokens: auth::TokenCache::default(),
-            batcher,
-            actors: act::ActorCache::default(),
-            library_changed: Arc::new(Notify::new()),
-        });
+        let service = Service::connect(config).await?;
         service.import_library_if_new().await?;
         service.fail_interrupted_runs().await?;
         // Imported first (under the write lock), so a replica starting beside the one that
@@ -79,6 +62,38 @@ impl Service {
             service.library_changed.notify_one();
         }
         Ok(service)
+    }
+
+    /// The same database, library and models as [`Service::start`], for a command that works
+    /// beside (or instead of) a server: imports the library and the shipped model on first use,
+    /// loads the active model, and starts no background work, no training run and no upkeep.
+    pub async fn open(config: Config) -> Result<Arc<Service>, ServiceError> {
+        let service = Service::connect(config).await?;
+        service.import_library_if_new().await?;
+        service.import_model_if_none().await?;
+        service.load_active_model().await?;
+        Ok(service)
+    }
+
+    async fn connect(config: Config) -> Result<Arc<Service>, ServiceError> {
+        std::fs::create_dir_all(&config.data_dir).map_err(|e| {
+            ServiceError::Internal(format!(
+                "cannot create data directory {}: {e}",
+                config.data_dir.display()
+            ))
+        })?;
+        let store = Store::open_at(&config.database().map_err(ServiceError::Internal)?).await?;
+        let batcher = batching::QueryBatcher::start(config.graph.decision.clone());
+        Ok(Arc::new(Service {
+            config,
+            store,
+            models: ModelRegistry::default(),
+            training: Training::default(),
+            tokens: auth::TokenCache::default(),
+            batcher,
+            actors: act::ActorCache::default(),
+            library_changed: Arc::new(Notify::new()),
+        }))
     }
 
     pub fn config(&self) -> &Config {

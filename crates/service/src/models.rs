@@ -234,6 +234,38 @@ impl Service {
         })
     }
 
+    /// The model that answers queries, if one is active.
+    pub fn active_model(&self) -> Option<Arc<GraphModel>> {
+        self.models.active()
+    }
+
+    /// Stores a model trained outside a training run (the command line's `graph train`) and
+    /// makes it the active version, in one transaction. A model trained on another library than
+    /// the stored one is refused; a version already stored is activated again.
+    pub async fn add_model(&self, model: GraphModel) -> Result<(), ServiceError> {
+        let mut tx = self.store.begin().await?;
+        let library = skillgraph_store::library::snapshot(&mut tx)
+            .await?
+            .ok_or_else(|| ServiceError::Internal("the library was never imported".into()))?;
+        if model.meta().library_fingerprint != library.fingerprint() {
+            return Err(ServiceError::conflict(
+                "model",
+                format!(
+                    "model {} was trained on library {}, the stored library is {}",
+                    model.version(),
+                    model.meta().library_fingerprint,
+                    library.fingerprint()
+                ),
+            ));
+        }
+        if model_rows::get(&mut tx, model.version()).await?.is_none() {
+            let bytes = model.to_bytes().map_err(ServiceError::Graph)?;
+            Self::insert_model(&mut tx, &model, &bytes, None).await?;
+        }
+        model_rows::activate(&mut tx, model.version()).await?;
+        self.commit_activation(tx, model).await
+    }
+
     /// The version that answers queries.
     pub fn active_version(&self) -> Result<String, ServiceError> {
         Ok(self.ready_model()?.version().to_string())
