@@ -5,7 +5,7 @@ use std::net::{IpAddr, SocketAddr};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use skillgraph_graph::{DecisionConfig, TrainConfig};
+use skillgraph_graph::{DecisionConfig, TrainProtocol};
 
 /// Prefix of the environment variables that override settings; `__` separates nested keys
 /// (`SKILLGRAPH_GRAPH__RETRAIN=off` sets `graph.retrain`).
@@ -160,7 +160,7 @@ pub enum RetrainPolicy {
 #[serde(default, deny_unknown_fields)]
 pub struct GraphConfig {
     /// The training protocol of every run (a `POST /v1/graph/train` body may override parts).
-    pub train: TrainConfig,
+    pub train: TrainProtocol,
     /// Default decision thresholds; a query may override them.
     pub decision: DecisionConfig,
     /// A model file (`GraphModel::save`) to import at first start instead of training one; it
@@ -177,7 +177,7 @@ pub struct GraphConfig {
 impl Default for GraphConfig {
     fn default() -> Self {
         GraphConfig {
-            train: TrainConfig::default(),
+            train: TrainProtocol::default(),
             decision: DecisionConfig::default(),
             import_model: None,
             retrain: RetrainPolicy::Debounced,
@@ -441,7 +441,7 @@ mod tests {
         assert_eq!(c.listen.to_string(), "127.0.0.1:8080");
         assert_eq!(c.database_path(), Path::new("data/skillgraph.sqlite"));
         assert!(c.auth.anonymous_reads);
-        assert_eq!(c.graph.train, TrainConfig::default());
+        assert_eq!(c.graph.train, TrainProtocol::default());
         // The hardening defaults (docs/security.md).
         assert_eq!(c.jobs.enqueue, EnqueuePolicy::Authenticated);
         assert_eq!((c.jobs.max_open, c.jobs.max_open_per_token), (16, 4));

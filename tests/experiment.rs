@@ -6,7 +6,7 @@ use std::process::{Command, Output};
 
 use serde_json::{json, Value};
 use skillgraph::cli::experiment::{episodes_to_threshold, moving_average};
-use skillgraph::graph::{encoder::EncoderConfig, Library, TrainConfig as GraphTrainConfig};
+use skillgraph::graph::{encoder::EncoderConfig, Library, TrainProtocol};
 use skillgraph::marl::train::{TrainConfig, Trainer};
 use skillgraph::sim::{Family, SimConfig};
 use tempfile::TempDir;
@@ -55,7 +55,7 @@ fn fixture(with_weights: bool) -> Fixture {
         }
     }
     lib.save(&library).unwrap();
-    let protocol = GraphTrainConfig {
+    let protocol = TrainProtocol {
         sample_count: 10,
         encoder: EncoderConfig {
             hidden: vec![32],
@@ -65,7 +65,7 @@ fn fixture(with_weights: bool) -> Fixture {
         iterations: 3,
         batch: 32,
         early_stop: None,
-        ..GraphTrainConfig::default()
+        ..TrainProtocol::default()
     };
     let model = skillgraph::graph::train::train(&lib, &protocol, &mut |_| {}).unwrap();
     let model_dir = data.join("models").join(model.version());

@@ -179,7 +179,7 @@ pub struct GraphStatusView {
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"config": {"iterations": 200, "seed": 7}}))]
 pub struct TrainRequest {
-    /// Overrides of the configured training protocol (any `TrainConfig` fields).
+    /// Overrides of the configured training protocol (any `TrainProtocol` fields).
     #[serde(default)]
     #[schema(schema_with = super::docs::object_or_null)]
     pub config: Option<serde_json::Value>,

@@ -6,7 +6,7 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use axum::Json;
 use serde::{Deserialize, Serialize};
-use skillgraph_graph::library::{ClassValue, EnvClass, TaskClass};
+use skillgraph_graph::manifest::{ClassValue, EnvClass, TaskClass};
 use skillgraph_graph::schema::{Family, Feature};
 use skillgraph_graph::Schema;
 use utoipa::ToSchema;

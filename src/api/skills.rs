@@ -8,7 +8,7 @@ use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::{Deserialize, Serialize};
-use skillgraph_graph::library::ClassValue;
+use skillgraph_graph::manifest::ClassValue;
 use utoipa::{IntoParams, ToSchema};
 
 use super::extract::{parse_json, Authorized, Operate, QueryParams, Read};

@@ -12,9 +12,9 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 
 use crate::cli::graph::Paths;
-use crate::graph::library::{ClassValue, SkillEntry, TaskClass};
+use crate::graph::manifest::{ClassValue, SkillEntry, TaskClass};
 use crate::graph::train::{train, train_warm};
-use crate::graph::{DecisionConfig, GraphModel, Library, Query, TrainConfig};
+use crate::graph::{DecisionConfig, GraphModel, Library, Query, TrainProtocol};
 
 #[derive(Debug, clap::Args)]
 pub struct GraphBenchArgs {
@@ -38,7 +38,7 @@ pub struct GraphBenchArgs {
     /// The loss preset of the cold and warm runs (calibrated, reference or paper; default
     /// calibrated).
     #[arg(long, value_parser = crate::cli::graph::parse_loss)]
-    pub loss: Option<crate::graph::train::LossPreset>,
+    pub loss: Option<crate::graph::LossPreset>,
     /// Internal: measure one synthetic library size in this process and exit.
     #[arg(long, hide = true)]
     pub scale_child: Option<usize>,
@@ -144,10 +144,10 @@ fn peak_rss_mib() -> anyhow::Result<f64> {
 fn scale_child(paths: &Paths, n: usize, iterations: usize) -> anyhow::Result<()> {
     let paper = Library::load(&paths.library)?;
     let lib = synthetic_library(&paper, n, 11);
-    let cfg = TrainConfig {
+    let cfg = TrainProtocol {
         iterations,
         early_stop: None,
-        ..TrainConfig::default()
+        ..TrainProtocol::default()
     };
     let model = train(&lib, &cfg, &mut |_| {})?;
     let stats = &model.meta().stats;
@@ -229,7 +229,7 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
         );
     }
     let library = Library::load(&args.paths.library)?;
-    let protocol = args.loss.map(TrainConfig::with_loss).unwrap_or_default();
+    let protocol = args.loss.map(TrainProtocol::with_loss).unwrap_or_default();
     let stored = if args.reuse_model {
         crate::cli::graph::find_model(&args.paths, &library)?
     } else {
@@ -368,7 +368,7 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
             Some(own) => own,
             None => {
                 // `--reuse-model` skipped the cold run: time our step on a short one.
-                let cfg = TrainConfig {
+                let cfg = TrainProtocol {
                     iterations: PEER_STEP_ITERATIONS,
                     early_stop: None,
                     ..protocol.clone()
@@ -409,7 +409,7 @@ fn peer_figure(lines: &[PeerLine], name: &str) -> anyhow::Result<f64> {
 fn run_torch_peer(
     args: &GraphBenchArgs,
     library: &Library,
-    protocol: &TrainConfig,
+    protocol: &TrainProtocol,
     model: &GraphModel,
     own: &OwnStep,
 ) -> anyhow::Result<Vec<PeerLine>> {

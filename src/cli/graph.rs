@@ -7,12 +7,14 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::InputError;
+use crate::graph::curve::{curve_csv, plot_curve};
 use crate::graph::decision::DecisionKind;
 use crate::graph::encoder::Activation;
 use crate::graph::model::SHIPPED_MODEL_FILE;
-use crate::graph::train::{curve_csv, plot_curve, train, LossPreset, TrainProgress};
+use crate::graph::train::{train, TrainProgress};
 use crate::graph::{
-    DecisionConfig, FeatureInput, GraphError, GraphModel, Library, Query, QueryResult, TrainConfig,
+    DecisionConfig, FeatureInput, GraphError, GraphModel, Library, LossPreset, Query, QueryResult,
+    TrainProtocol,
 };
 
 /// Where the library and the models live.
@@ -93,8 +95,8 @@ fn parse_activation(s: &str) -> Result<Activation, String> {
 }
 
 impl Protocol {
-    pub fn config(&self) -> TrainConfig {
-        let mut cfg = TrainConfig::default();
+    pub fn config(&self) -> TrainProtocol {
+        let mut cfg = TrainProtocol::default();
         if let Some(p) = self.loss {
             p.apply(&mut cfg);
         }
@@ -262,7 +264,7 @@ fn progress_bar(iterations: usize) -> ProgressBar {
 pub fn train_and_store(
     paths: &Paths,
     library: &Library,
-    cfg: &TrainConfig,
+    cfg: &TrainProtocol,
 ) -> anyhow::Result<GraphModel> {
     let bar = progress_bar(cfg.iterations);
     let mut report = |p: &TrainProgress| {
@@ -304,7 +306,7 @@ pub fn model_for(paths: &Paths, library: &Library) -> anyhow::Result<GraphModel>
             eprintln!(
                 "no trained graph model for the current library; training one (default protocol)"
             );
-            train_and_store(paths, library, &TrainConfig::default())
+            train_and_store(paths, library, &TrainProtocol::default())
         }
     }
 }

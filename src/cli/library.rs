@@ -14,7 +14,7 @@ use sha2::{Digest, Sha256};
 
 use crate::cli::skill::{progress_bar, round_message};
 use crate::cli::InputError;
-use crate::graph::library::{Library, SkillEntry};
+use crate::graph::manifest::{Library, SkillEntry};
 use crate::marl::bars;
 use crate::marl::evaluate::{evaluate, EvalConfig, Evaluation};
 use crate::marl::library::{library_probe, library_sim_config, library_train_config};

@@ -7,8 +7,9 @@ use anyhow::Context;
 use clap::Subcommand;
 
 use crate::cli::InputError;
+use crate::sim::episode::{self, Episode};
 use crate::sim::metrics::mean_std;
-use crate::sim::policy::{self, Episode, Policy};
+use crate::sim::policy::{self, Controller};
 use crate::sim::render::{self, Frame};
 use crate::sim::{Boundary, Env, Family, RedModel, SimConfig, SimError};
 
@@ -172,7 +173,7 @@ pub fn parse_red(text: &str) -> Result<RedModel, InputError> {
 /// The policy named by `--policy`: `random` (seeded), `scripted`, or a trained skill file whose
 /// deterministic actor acts for every learning agent (an adversarial `cfg` takes the skill's
 /// observation layout: 28 values, or 32 with health).
-pub fn select_policy(name: &str, cfg: &mut SimConfig, seed: u64) -> Result<Policy, InputError> {
+pub fn select_policy(name: &str, cfg: &mut SimConfig, seed: u64) -> Result<Controller, InputError> {
     match name {
         "random" => Ok(Box::new(policy::random(seed))),
         "scripted" => Ok(Box::new(policy::scripted(cfg))),
@@ -285,7 +286,7 @@ fn render_episode(args: RenderArgs) -> anyhow::Result<()> {
     if record {
         frames.push(Frame::capture(&env));
     }
-    let episode = policy::run_episode(&mut env, args.scenario.seed, &mut policy, |env| {
+    let episode = episode::run_episode(&mut env, args.scenario.seed, &mut policy, |env| {
         if record && env.info().step % args.frame_every == 0 {
             frames.push(Frame::capture(env));
         }
@@ -310,7 +311,7 @@ fn run_episodes(args: RunArgs) -> anyhow::Result<()> {
     let mut episodes = Vec::new();
     for k in 0..args.episodes {
         let seed = args.scenario.seed + u64::from(k);
-        let episode = policy::run_episode(&mut env, seed, &mut policy, |_| {});
+        let episode = episode::run_episode(&mut env, seed, &mut policy, |_| {});
         if args.json {
             let line = serde_json::json!({ "episode": k, "seed": seed, "metrics": episode });
             println!("{line}");

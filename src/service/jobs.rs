@@ -8,7 +8,7 @@ use std::sync::{Arc, Weak};
 use std::time::Duration;
 
 use serde_json::Value;
-use skillgraph_graph::library::ClassValue;
+use skillgraph_graph::manifest::ClassValue;
 use skillgraph_graph::schema::Feature;
 use skillgraph_graph::{DecisionKind, Query, QueryResult, Schema};
 

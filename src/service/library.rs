@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use skillgraph_graph::library::{check_skill_name, ClassValue, EnvClass, SkillEntry, TaskClass};
+use skillgraph_graph::manifest::{check_skill_name, ClassValue, EnvClass, SkillEntry, TaskClass};
 use skillgraph_graph::schema::Family;
 use skillgraph_graph::{GraphError, Library, Schema};
 

@@ -8,8 +8,10 @@ use std::sync::{Arc, Mutex, Weak};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
-use skillgraph_graph::train::{train, train_warm, warm_start_blocker, CurvePoint, Losses};
-use skillgraph_graph::{GraphError, GraphModel, Library, TrainConfig, TrainProgress};
+use skillgraph_graph::train::{train, train_warm, warm_start_blocker};
+use skillgraph_graph::{
+    CurvePoint, GraphError, GraphModel, Library, Losses, TrainProgress, TrainProtocol,
+};
 use tokio::runtime::Handle;
 use tokio::sync::watch;
 
@@ -165,7 +167,7 @@ fn merge(base: &mut Value, overlay: Value) {
     }
 }
 
-fn check_limits(cfg: &TrainConfig) -> Result<(), ServiceError> {
+fn check_limits(cfg: &TrainProtocol) -> Result<(), ServiceError> {
     let bounds = [
         ("config.iterations", cfg.iterations, MAX_ITERATIONS),
         (
@@ -197,8 +199,8 @@ fn check_limits(cfg: &TrainConfig) -> Result<(), ServiceError> {
 }
 
 impl Service {
-    /// The configured protocol with a request's overrides (a partial `TrainConfig` object) applied.
-    fn train_config(&self, overrides: Option<Value>) -> Result<TrainConfig, ServiceError> {
+    /// The configured protocol with a request's overrides (a partial `TrainProtocol` object) applied.
+    fn train_config(&self, overrides: Option<Value>) -> Result<TrainProtocol, ServiceError> {
         let mut cfg = json(&self.config.graph.train);
         if let Some(overlay) = overrides {
             if !overlay.is_object() {
@@ -212,7 +214,7 @@ impl Service {
             }
             merge(&mut cfg, overlay);
         }
-        let cfg: TrainConfig = serde_json::from_value(cfg)
+        let cfg: TrainProtocol = serde_json::from_value(cfg)
             .map_err(|e| ServiceError::input("config", e.to_string()))?;
         cfg.validate()
             .map_err(|e| ServiceError::from(e.within("config")))?;
@@ -286,7 +288,7 @@ impl Service {
     }
 
     /// The body of a run, on a blocking thread. With a model `from`, the run starts warm from it
-    /// (its encoders and the vectors of unchanged skills, `TrainConfig::warm`) unless the schema
+    /// (its encoders and the vectors of unchanged skills, `TrainProtocol::warm`) unless the schema
     /// or encoder shape changed; a warm run that misses its bar (`Quality::holds_against` the
     /// model it started from) is followed by a cold one. Each fallback is logged with its reason.
     fn run_training(
@@ -294,7 +296,7 @@ impl Service {
         runtime: &Handle,
         id: i64,
         library: &Library,
-        cfg: &TrainConfig,
+        cfg: &TrainProtocol,
         from: Option<&GraphModel>,
     ) {
         // The first iteration is written at once, later ones at most every interval.

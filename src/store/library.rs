@@ -1,7 +1,7 @@
 //! The library part of the database: the feature schema, environment and task classes, and the
 //! snapshot of the active library that a graph model is trained on.
 
-use skillgraph_graph::library::{EnvClass, SkillEntry, TaskClass};
+use skillgraph_graph::manifest::{EnvClass, SkillEntry, TaskClass};
 use skillgraph_graph::{Library, Schema};
 
 use super::{Conn, StoreError};

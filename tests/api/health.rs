@@ -34,7 +34,7 @@ async fn queries_answer_503_with_retry_after_until_the_first_model_is_active() {
     let model = small_model().await;
     let app = spawn_server(&small_library_dir(), &model, |c| {
         c.graph.import_model = None;
-        c.graph.train = skillgraph::graph::TrainConfig {
+        c.graph.train = skillgraph::graph::TrainProtocol {
             iterations: 300,
             ..tiny_protocol()
         };

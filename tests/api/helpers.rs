@@ -22,7 +22,7 @@ use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use skillgraph::api::Server;
 use skillgraph::config::{Config, GraphConfig, JobsConfig, RateLimitConfig, RetrainPolicy};
-use skillgraph::graph::{encoder::EncoderConfig, GraphModel, Library, TrainConfig};
+use skillgraph::graph::{encoder::EncoderConfig, GraphModel, Library, TrainProtocol};
 use skillgraph::service::auth::create_token;
 use skillgraph::service::Service;
 use skillgraph::store::tokens::Role;
@@ -182,8 +182,8 @@ pub fn small_library_dir() -> PathBuf {
 }
 
 /// A protocol that only proves a retrain happened (well under a second).
-pub fn tiny_protocol() -> TrainConfig {
-    TrainConfig {
+pub fn tiny_protocol() -> TrainProtocol {
+    TrainProtocol {
         sample_count: 10,
         encoder: EncoderConfig {
             hidden: vec![32],
@@ -193,7 +193,7 @@ pub fn tiny_protocol() -> TrainConfig {
         iterations: 3,
         batch: 32,
         early_stop: None,
-        ..TrainConfig::default()
+        ..TrainProtocol::default()
     }
 }
 
@@ -227,7 +227,7 @@ fn graph_sources_digest() -> String {
 
 /// A model of the library in `library_dir` trained with `protocol`, from the cache (under the
 /// target directory, keyed by library, protocol and training code) or trained now.
-pub fn trained_model(name: &str, library_dir: &Path, protocol: &TrainConfig) -> PathBuf {
+pub fn trained_model(name: &str, library_dir: &Path, protocol: &TrainProtocol) -> PathBuf {
     static LOCK: Mutex<()> = Mutex::new(());
     let _one_at_a_time = LOCK.lock().unwrap_or_else(|e| e.into_inner());
     let lib = Library::load(library_dir).unwrap();
@@ -272,7 +272,7 @@ fn remove_stale_models(name: &str, keep: &Path) {
 
 /// The shipped library with the full default protocol (the paper's decisions need it).
 pub async fn paper_model() -> PathBuf {
-    tokio::task::spawn_blocking(|| trained_model("paper", &skills_dir(), &TrainConfig::default()))
+    tokio::task::spawn_blocking(|| trained_model("paper", &skills_dir(), &TrainProtocol::default()))
         .await
         .unwrap()
 }
@@ -283,7 +283,7 @@ pub async fn small_default_model() -> PathBuf {
         trained_model(
             "small-default",
             &small_library_dir(),
-            &TrainConfig::default(),
+            &TrainProtocol::default(),
         )
     })
     .await

@@ -9,7 +9,7 @@ use reqwest::multipart::{Form, Part};
 use reqwest::StatusCode;
 use serde_json::{json, Value};
 use skillgraph::config::RetrainPolicy;
-use skillgraph::graph::TrainConfig;
+use skillgraph::graph::TrainProtocol;
 use skillgraph::store::tokens::Role;
 use skillgraph::worker::{JobOutcome, WorkerOptions};
 use tokio::sync::watch;
@@ -411,7 +411,7 @@ async fn a_worker_killed_mid_job_is_replaced_and_exactly_one_skill_results() {
 #[tokio::test]
 async fn refine_then_worker_then_retrain_makes_the_same_query_select_the_new_skill() {
     let app = spawn_jobs_app(|c| {
-        c.graph.train = TrainConfig::default();
+        c.graph.train = TrainProtocol::default();
         c.graph.retrain = RetrainPolicy::Off;
         c.jobs.episodes = Some(3);
         c.jobs.retrain_on_complete = true;

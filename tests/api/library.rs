@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::{json, Value};
 use skillgraph::config::RetrainPolicy;
-use skillgraph::graph::TrainConfig;
+use skillgraph::graph::TrainProtocol;
 
 use crate::helpers::{
     flocking_skill, skill_weights, spawn_app, spawn_app_with, tiny_protocol, TestApp, WAIT,
@@ -51,7 +51,7 @@ async fn runs_with_trigger(app: &TestApp, trigger: &str) -> Vec<Value> {
 
 #[tokio::test]
 async fn uploaded_skill_is_selected_after_retrain_and_gone_after_retire() {
-    let app = Arc::new(spawn_app_with(|c| c.graph.train = TrainConfig::default()).await);
+    let app = Arc::new(spawn_app_with(|c| c.graph.train = TrainProtocol::default()).await);
     let weights = skill_weights(28, 2);
     let r = app
         .upload_skill(&flocking_skill("floc_mid_fixed", 0.6, 3.0), weights.clone())

@@ -3,9 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::library::SkillSpec;
+use crate::error::GraphError;
+use crate::manifest::SkillSpec;
 use crate::schema::Schema;
-use crate::GraphError;
 
 /// Paper §V-B thresholds: select above α_high, refine at or below α_low.
 pub const DEFAULT_ALPHA_HIGH: f64 = 0.95;
@@ -264,7 +264,7 @@ pub fn decide(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::library::tests::shipped;
+    use crate::manifest::tests::shipped;
 
     fn setup() -> (Schema, Vec<SkillSpec>) {
         let lib = shipped();

@@ -10,14 +10,15 @@ use safetensors::{Dtype, SafeTensors};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
+use crate::curve::{CurvePoint, RunStats};
 use crate::decision::DEFAULT_ALPHA_HIGH;
 use crate::encoder::{Activation, Dense, Encoder};
-use crate::library::{Library, SkillSpec};
+use crate::error::GraphError;
+use crate::manifest::{Library, SkillSpec};
+use crate::protocol::{TrainProtocol, EARLY_STOP_MARGIN};
 use crate::schema::{Bounds, Schema, TaskLayout};
 use crate::screen::{screened_scores, Keep, Screen, SCREEN_MIN_SKILLS};
-use crate::train::{CurvePoint, RunStats, TrainConfig};
 use crate::transh::{RelationIndex, Tables};
-use crate::GraphError;
 
 /// `format` of the model metadata; bumped when the layout changes.
 pub const MODEL_FORMAT: &str = "skillgraph-graph-model/1";
@@ -74,10 +75,10 @@ impl Quality {
             .unwrap_or_else(|| self.in_class_select_fraction())
     }
 
-    /// The stop rule of [`crate::train::EarlyStop`]: every centre first, every in-class point
-    /// selected, each with S ≥ α_high + [`crate::train::EARLY_STOP_MARGIN`].
+    /// The stop rule of [`crate::protocol::EarlyStop`]: every centre first, every in-class point
+    /// selected, each with S ≥ α_high + [`EARLY_STOP_MARGIN`].
     pub fn meets_stop_rule(&self) -> bool {
-        let bar = DEFAULT_ALPHA_HIGH + crate::train::EARLY_STOP_MARGIN;
+        let bar = DEFAULT_ALPHA_HIGH + EARLY_STOP_MARGIN;
         self.all_centres_first
             && self.in_class_selected == self.in_class_points
             && self.min_in_class_score >= bar
@@ -110,7 +111,7 @@ pub struct ModelMeta {
     pub library_fingerprint: String,
     pub schema: Schema,
     pub skills: Vec<SkillSpec>,
-    pub config: TrainConfig,
+    pub config: TrainProtocol,
     pub env_bounds: Bounds,
     pub task_bounds: Bounds,
     pub stats: RunStats,
@@ -121,7 +122,7 @@ pub struct ModelMeta {
 /// What training hands over to build a model.
 pub struct ModelParts<'a> {
     pub library: &'a Library,
-    pub config: TrainConfig,
+    pub config: TrainProtocol,
     pub env_layers: Vec<Dense>,
     pub task_layers: Vec<Dense>,
     pub tables: Tables,
@@ -701,7 +702,7 @@ mod tests {
         // without a starting model only the stop rule counts
         assert!(!quality(999, 0.98).holds_against(None));
         let mut perfect = quality(1000, 0.98);
-        perfect.min_in_class_score = DEFAULT_ALPHA_HIGH + crate::train::EARLY_STOP_MARGIN;
+        perfect.min_in_class_score = DEFAULT_ALPHA_HIGH + EARLY_STOP_MARGIN;
         assert!(perfect.holds_against(None));
     }
 

@@ -6,7 +6,9 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::{DecisionKind, GraphError, Query, QueryResult};
+use crate::decision::DecisionKind;
+use crate::error::GraphError;
+use crate::query::{Query, QueryResult};
 
 /// File name of the cases in a library directory.
 pub const PAPER_QUERIES_FILE: &str = "paper_queries.json";

@@ -5,7 +5,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::library::SkillSpec;
+use crate::manifest::SkillSpec;
 
 /// Edge points sit this fraction of the class width inside the class.
 pub const EDGE_INSET: f64 = 0.02;
@@ -270,7 +270,7 @@ pub fn face_switches(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::library::tests::shipped;
+    use crate::manifest::tests::shipped;
 
     #[test]
     fn points_lie_inside_their_classes_and_shared_edges_accept_both_neighbours() {

@@ -8,11 +8,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::decision::{decide, Decision, DecisionConfig, QueryPoint};
-use crate::library::SkillSpec;
+use crate::error::GraphError;
+use crate::manifest::SkillSpec;
 use crate::model::{GraphModel, Scores};
 use crate::schema::{FeatureInput, Schema};
 use crate::screen::Keep;
-use crate::GraphError;
 
 /// Ranking entries returned when a query does not say `top_k`.
 pub const DEFAULT_TOP_K: usize = 32;

@@ -6,7 +6,7 @@ use std::collections::{BTreeMap, HashSet};
 
 use serde::{Deserialize, Serialize};
 
-use crate::GraphError;
+use crate::error::GraphError;
 
 /// One named numeric (or categorical) feature of an environment or a task family.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -480,7 +480,7 @@ mod tests {
     use serde_json::json;
 
     fn paper() -> Schema {
-        crate::library::tests::shipped().schema
+        crate::manifest::tests::shipped().schema
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! The training step by hand (SPEC §3.4): encoder forward and backward with the shared matrix
 //! products, the TransH score of every row and its gradient, the loss terms, and AdamW — on flat
 //! parameter and gradient buffers that are reused from step to step, so a step allocates nothing
-//! large. The env and task encoders run on two threads. `train.rs`'s tests check every gradient
+//! large. The env and task encoders run on two threads. `tests/gradients.rs` checks every gradient
 //! against candle's autograd on the same loss.
 
 use std::ops::Range;
@@ -9,8 +9,8 @@ use std::ops::Range;
 use skillgraph_nn::{matmul, Strides};
 
 use crate::encoder::{Activation, Dense};
+use crate::loss::{LossSpec, Losses, RIVAL_MARGIN, SELECT_TARGET};
 use crate::samples::StepBatch;
-use crate::train::{Losses, RIVAL_MARGIN, SELECT_TARGET};
 use crate::transh::{Tables, LAMBDA};
 
 /// Keeps square roots differentiable at zero (as in [`crate::transh::score_rows`]).
@@ -260,26 +260,6 @@ fn backward(
             std::mem::swap(&mut cache.grad, &mut cache.grad_next);
         }
     }
-}
-
-/// The loss weights and constants a step needs.
-#[derive(Clone, Copy, Debug)]
-pub struct LossSpec {
-    pub ranking: f32,
-    pub score: f32,
-    pub regular: f32,
-    /// Weight of the select hinge on in-class rows (0: off).
-    pub select: f32,
-    /// Weight of the rival hinge on the batch's rival rows.
-    pub rival: f32,
-    /// Weight of the mirror loss on the batch's mirror pairs.
-    pub mirror: f32,
-    /// Weight of the twin loss on the batch's twin pairs.
-    pub twin: f32,
-    pub orth_epsilon: f32,
-    /// Backpropagate into the encoders (false: their gradients stay 0, for steps that update
-    /// only the skill tables; the backward pass through the encoders is skipped).
-    pub encoder_grads: bool,
 }
 
 /// AdamW (decoupled weight decay), as `candle_nn::AdamW` and PyTorch compute it.

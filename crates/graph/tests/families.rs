@@ -4,10 +4,10 @@
 use std::collections::BTreeMap;
 
 use skillgraph_graph::encoder::{Activation, EncoderConfig};
-use skillgraph_graph::library::{ClassValue, SkillEntry, TaskClass};
+use skillgraph_graph::manifest::{ClassValue, SkillEntry, TaskClass};
 use skillgraph_graph::schema::{Family, Feature};
 use skillgraph_graph::train::train;
-use skillgraph_graph::{DecisionConfig, FeatureInput, Library, Query, TrainConfig};
+use skillgraph_graph::{DecisionConfig, FeatureInput, Library, Query, TrainProtocol};
 
 /// A feature with domain [0, 10], normalised over `norm`.
 fn feature(name: &str, norm: [f64; 2], tolerance: f64, margin_weight: f64) -> Feature {
@@ -74,8 +74,8 @@ fn library_with_formation() -> Library {
     lib
 }
 
-fn small_protocol(seed: u64) -> TrainConfig {
-    TrainConfig {
+fn small_protocol(seed: u64) -> TrainProtocol {
+    TrainProtocol {
         seed,
         iterations: 80,
         batch: 128,
@@ -85,7 +85,7 @@ fn small_protocol(seed: u64) -> TrainConfig {
             activation: Activation::Tanh,
         },
         early_stop: None,
-        ..TrainConfig::default()
+        ..TrainProtocol::default()
     }
 }
 
@@ -124,7 +124,7 @@ fn a_third_family_added_as_data_trains_and_queries() {
 #[test]
 fn two_runs_with_the_same_seed_give_the_same_model() {
     let lib = library_with_formation();
-    let cfg = TrainConfig {
+    let cfg = TrainProtocol {
         iterations: 15,
         ..small_protocol(5)
     };
@@ -132,6 +132,6 @@ fn two_runs_with_the_same_seed_give_the_same_model() {
     let b = train(&lib, &cfg, &mut |_| {}).unwrap();
     assert_eq!(a.version(), b.version());
     assert_eq!(a.meta().curve, b.meta().curve);
-    let c = train(&lib, &TrainConfig { seed: 6, ..cfg }, &mut |_| {}).unwrap();
+    let c = train(&lib, &TrainProtocol { seed: 6, ..cfg }, &mut |_| {}).unwrap();
     assert_ne!(a.version(), c.version());
 }

@@ -6,9 +6,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use skillgraph_graph::library::{ClassValue, SkillEntry, TaskClass};
+use skillgraph_graph::manifest::{ClassValue, SkillEntry, TaskClass};
 use skillgraph_graph::schema::Bounds;
-use skillgraph_graph::{DecisionConfig, GraphModel, Library, Query, TrainConfig};
+use skillgraph_graph::{DecisionConfig, GraphModel, Library, Query, TrainProtocol};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -22,7 +22,7 @@ fn trained() -> &'static GraphModel {
     static MODEL: OnceLock<GraphModel> = OnceLock::new();
     MODEL.get_or_init(|| {
         let t = std::time::Instant::now();
-        let m = skillgraph_graph::train::train(&library(), &TrainConfig::default(), &mut |_| {})
+        let m = skillgraph_graph::train::train(&library(), &TrainProtocol::default(), &mut |_| {})
             .unwrap();
         eprintln!(
             "trained in {:.1}s: {:?}",
@@ -211,7 +211,7 @@ fn a_retrain_with_an_extreme_in_domain_skill_keeps_the_paper_cases_and_every_cen
     // when the warm run misses the quality stop rule.
     let lib = with_new_skill("floc_far", [4.95, 5.0], [9.5, 10.0]);
     let t = std::time::Instant::now();
-    let cfg = TrainConfig::default();
+    let cfg = TrainProtocol::default();
     let model =
         skillgraph_graph::train::train_warm(&lib, &cfg.warm(), trained(), &mut |_| {}).unwrap();
     let model = if model.quality().holds_against(Some(trained().quality())) {
@@ -237,7 +237,7 @@ fn a_retrain_with_an_extreme_in_domain_skill_keeps_the_paper_cases_and_every_cen
 fn a_warm_retrain_after_an_upload_is_as_good_as_a_cold_run_on_the_new_library() {
     use skillgraph_graph::model::WARM_QUALITY_TOLERANCE;
     let lib = with_new_skill("floc_9", [0.35, 0.45], [5.5, 6.5]);
-    let cfg = TrainConfig::default();
+    let cfg = TrainProtocol::default();
     let warm =
         skillgraph_graph::train::train_warm(&lib, &cfg.warm(), trained(), &mut |_| {}).unwrap();
     let cold = skillgraph_graph::train::train(&lib, &cfg, &mut |_| {}).unwrap();

@@ -1,12 +1,13 @@
 //! The loss presets: each names the loss it runs, and that loss is the one the curve shows.
 
 use skillgraph_graph::encoder::{Activation, EncoderConfig};
-use skillgraph_graph::samples::SoftMargin;
-use skillgraph_graph::train::{
-    train, LossPreset, LossWeights, CALIBRATED_EDGE_SAMPLE_FRACTION, CALIBRATED_MIRROR_WEIGHT,
-    CALIBRATED_RIVAL_WEIGHT, CALIBRATED_SELECT_WEIGHT, CALIBRATED_TWIN_WEIGHT,
+use skillgraph_graph::presets::{
+    CALIBRATED_EDGE_SAMPLE_FRACTION, CALIBRATED_MIRROR_WEIGHT, CALIBRATED_RIVAL_WEIGHT,
+    CALIBRATED_SELECT_WEIGHT, CALIBRATED_TWIN_WEIGHT,
 };
-use skillgraph_graph::{Library, TrainConfig};
+use skillgraph_graph::samples::SoftMargin;
+use skillgraph_graph::train::train;
+use skillgraph_graph::{Library, LossPreset, LossWeights, TrainProtocol};
 
 fn library() -> Library {
     Library::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../skills")).unwrap()
@@ -15,15 +16,15 @@ fn library() -> Library {
 #[test]
 fn presets_set_their_loss_and_are_recognised() {
     assert_eq!(
-        TrainConfig::default().loss_preset(),
+        TrainProtocol::default().loss_preset(),
         Some(LossPreset::Calibrated)
     );
     for p in LossPreset::ALL {
-        let cfg = TrainConfig::with_loss(p);
+        let cfg = TrainProtocol::with_loss(p);
         assert_eq!(cfg.loss_preset(), Some(p));
         assert_eq!(LossPreset::parse(p.name()), Some(p));
     }
-    let paper = TrainConfig::with_loss(LossPreset::Paper);
+    let paper = TrainProtocol::with_loss(LossPreset::Paper);
     assert_eq!(
         paper.loss_weights,
         LossWeights {
@@ -40,9 +41,9 @@ fn presets_set_their_loss_and_are_recognised() {
         (paper.virtual_soft_fraction, paper.soft_margin),
         (0.0, SoftMargin::Sample)
     );
-    let reference = TrainConfig::with_loss(LossPreset::Reference);
+    let reference = TrainProtocol::with_loss(LossPreset::Reference);
     assert_eq!(reference.loss_weights, LossWeights::default());
-    let calibrated = TrainConfig::default();
+    let calibrated = TrainProtocol::default();
     assert_eq!(
         calibrated.loss_weights,
         LossWeights {
@@ -63,7 +64,7 @@ fn presets_set_their_loss_and_are_recognised() {
         (reference.edge_sample_fraction, paper.edge_sample_fraction),
         (0.0, 0.0)
     );
-    let mut custom = TrainConfig::default();
+    let mut custom = TrainProtocol::default();
     custom.virtual_soft_fraction = 0.3;
     assert_eq!(custom.loss_preset(), None);
     assert_eq!(LossPreset::parse("mse"), None);
@@ -73,7 +74,7 @@ fn presets_set_their_loss_and_are_recognised() {
 fn the_hinge_acts_under_the_reference_and_paper_presets_and_calibration_under_the_default() {
     let lib = library();
     for p in LossPreset::ALL {
-        let cfg = TrainConfig {
+        let cfg = TrainProtocol {
             iterations: 3,
             batch: 64,
             encoder: EncoderConfig {
@@ -82,7 +83,7 @@ fn the_hinge_acts_under_the_reference_and_paper_presets_and_calibration_under_th
                 activation: Activation::Tanh,
             },
             early_stop: None,
-            ..TrainConfig::with_loss(p)
+            ..TrainProtocol::with_loss(p)
         };
         let model = train(&lib, &cfg, &mut |_| {}).unwrap();
         let curve = &model.meta().curve;

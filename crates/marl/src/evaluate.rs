@@ -4,7 +4,8 @@
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use skillgraph_sim::metrics::{learner_mean_reward, mean_std, AdversarialEpisode};
+use skillgraph_sim::episode::{learner_mean_reward, AdversarialEpisode};
+use skillgraph_sim::metrics::mean_std;
 use skillgraph_sim::{render, BatchEnv, RedModel, SimConfig, Task};
 
 use crate::mlp::Mlp;

@@ -1,9 +1,9 @@
 //! Adversarial: attack geometry, health, the survival / situation rewards (SIM_MARL.md §7.8)
 //! and the red team's scripted pursuit policy (§7.9).
 
+use crate::arena::{Arena, Vec2};
 use crate::config::{AdversarialParams, RedPolicy, SimError};
 use crate::neighbours::{Grid, TopK, NONE};
-use crate::world::{Arena, Vec2};
 
 /// Team index of the learning (green) team; red is 1.
 pub const GREEN: usize = 0;

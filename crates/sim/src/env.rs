@@ -5,10 +5,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::adversarial::{red_forces, AttackPass, GREEN, RED};
+use crate::arena::{Arena, Vec2};
 use crate::config::{Boundary, SimConfig, SimError, Task};
 use crate::flocking::{self, Leaders};
+use crate::metrics::neighbour_metrics;
 use crate::neighbours::{Grid, TopK, NONE};
-use crate::world::{self, Arena, Vec2, VelocityLimit};
+use crate::physics::{self, VelocityLimit};
 
 /// Action dimension: a 2-D force in [−1, 1]² (§7.7).
 pub const ACT_DIM: usize = 2;
@@ -67,9 +69,6 @@ pub struct StepInfo {
     pub green: TeamInfo,
     pub red: TeamInfo,
 }
-
-/// Tolerance of the distance metric, m (§8.7).
-pub const DISTANCE_METRIC_TOLERANCE: f64 = 0.05;
 
 /// One environment instance. Rows: flocking `0..N` (leaders first); adversarial green
 /// `0..n_green` then red. See the crate docs for the step contract.
@@ -348,7 +347,7 @@ impl Env {
 
     fn compute_forces(&mut self, actions: &[f32]) {
         self.force.fill(Vec2::zeros());
-        let lists = world::NeighbourLists {
+        let lists = physics::NeighbourLists {
             slots: &self.nbr,
             dist: &self.nbr_dist,
             n_h: self.cfg.n_h,
@@ -359,7 +358,7 @@ impl Env {
             },
             r_perc: self.cfg.r_perc,
         };
-        world::add_contact_forces(
+        physics::add_contact_forces(
             &self.cfg,
             &self.arena,
             &self.pos,
@@ -373,7 +372,7 @@ impl Env {
             for i in 0..self.n {
                 if self.alive[i] {
                     self.force[i] +=
-                        world::wall_force(&self.cfg, self.arena.half, self.pos[i], self.vel[i]);
+                        physics::wall_force(&self.cfg, self.arena.half, self.pos[i], self.vel[i]);
                 }
             }
         }
@@ -583,7 +582,7 @@ impl Env {
             } else {
                 self.cfg.n_h
             };
-            let m = crate::metrics::neighbour_metrics(
+            let m = neighbour_metrics(
                 &self.heading,
                 &self.alive,
                 rows,

@@ -4,9 +4,10 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::arena::{Arena, Vec2};
 use crate::config::{Boundary, FlockingParams};
 use crate::neighbours::NONE;
-use crate::world::{Arena, Vec2, VelocityLimit};
+use crate::physics::VelocityLimit;
 
 /// A leader's waypoint counts as reached within this distance, m (ref).
 const WAYPOINT_REACHED: f64 = 0.1;

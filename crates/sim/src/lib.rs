@@ -17,26 +17,30 @@
 //!   deaths, kills, attacks, mean reward, order, distance error / metric).
 //!   Rows: flocking `0..N` with leaders first; adversarial green `0..n_green` then red (scripted).
 //! - [`BatchEnv`]: many envs stepped in parallel (rayon); identical to stepping each in turn.
-//! - [`metrics`]: the §8.7 evaluation metrics (distance, order, |d − d_ref|, adversarial win,
-//!   survivors, kills, self-damage) and episode accumulators.
-//! - [`policy`]: `random`, `scripted` and [`policy::run_episode`] for any
+//! - [`metrics`]: the §8.7 evaluation metrics of a state (distance, order, |d − d_ref|).
+//! - [`episode`]: one episode's figures (flocking metrics over its steps; adversarial win,
+//!   survivors, kills, self-damage) and [`episode::run_episode`] for any
 //!   `FnMut(&[f32] obs, &mut [f32] actions)`.
+//! - [`policy`]: the [`policy::Controller`]s `random` and `scripted`.
 //! - [`render`]: [`render::snapshot`] (PNG like the paper's Fig. 6) and [`render::gif`].
 //!
 //! Design, defaults versus reference quirks and measured speed: `docs/simulator.md`.
 
 pub mod adversarial;
+pub mod arena;
 pub mod batch;
 pub mod config;
 pub mod env;
+pub mod episode;
 pub mod flocking;
 pub mod metrics;
 pub mod neighbours;
+mod physics;
 pub mod policy;
 pub mod render;
 pub mod scenario;
-pub mod world;
 
+pub use arena::{Arena, Vec2};
 pub use batch::BatchEnv;
 pub use config::{
     AdversarialParams, Boundary, Family, FlockingParams, RedModel, RedPolicy, SimConfig, SimError,
@@ -44,4 +48,3 @@ pub use config::{
 };
 pub use env::{Env, Outcome, StepInfo, TeamInfo, ACT_DIM};
 pub use neighbours::NONE;
-pub use world::{Arena, Vec2};

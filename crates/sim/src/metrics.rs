@@ -1,11 +1,14 @@
 //! Evaluation metrics (SIM_MARL.md §8.7): the flocking distance and order metrics over each
-//! agent's ≤ n_h nearest neighbours within r_perc (minimum image), and adversarial outcomes.
+//! agent's ≤ n_h nearest neighbours within r_perc (minimum image), and the mean and spread of a
+//! figure over episodes.
 
 use std::ops::Range;
 
-use crate::env::{Env, Outcome, DISTANCE_METRIC_TOLERANCE};
+use crate::arena::{Arena, Vec2};
 use crate::neighbours::{Grid, TopK, NONE};
-use crate::world::{Arena, Vec2};
+
+/// Tolerance of the distance metric, m (§8.7).
+pub const DISTANCE_METRIC_TOLERANCE: f64 = 0.05;
 
 /// Neighbour-based figures of one team at one instant.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -105,98 +108,6 @@ pub fn flocking_metrics(
         }
     }
     neighbour_metrics(&heading, &alive, 0..n, &nbr, &dist, n_h, n_h, Some(d_ref))
-}
-
-/// Averages per-step flocking figures over an episode (§8.7: over agents and steps).
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
-pub struct FlockingEpisode {
-    pub steps: u32,
-    /// Mean distance metric.
-    pub distance: f64,
-    /// Mean |d − d_ref|.
-    pub distance_error: f64,
-    /// Mean order metric.
-    pub order: f64,
-    /// Mean per-step reward over the learning agents.
-    pub mean_reward: f64,
-}
-
-impl FlockingEpisode {
-    /// Adds the env's current step.
-    pub fn record(&mut self, env: &Env) {
-        let g = &env.info().green;
-        let k = f64::from(self.steps);
-        let mix = |old: f64, new: f64| (old * k + new) / (k + 1.0);
-        self.distance = mix(self.distance, g.distance_metric.unwrap_or(0.0));
-        self.distance_error = mix(self.distance_error, g.distance_error.unwrap_or(0.0));
-        self.order = mix(self.order, g.order);
-        self.mean_reward = mix(self.mean_reward, learner_mean_reward(env));
-        self.steps += 1;
-    }
-}
-
-/// Mean reward of the last step over its transition rows (the learning agents).
-pub fn learner_mean_reward(env: &Env) -> f64 {
-    let (mut sum, mut count) = (0.0, 0usize);
-    for (r, &m) in env.rewards().iter().zip(env.transition_mask()) {
-        if m {
-            sum += f64::from(*r);
-            count += 1;
-        }
-    }
-    if count > 0 {
-        sum / count as f64
-    } else {
-        0.0
-    }
-}
-
-/// The result of one adversarial episode (§8.7).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct AdversarialEpisode {
-    /// Green alive > 0 and red alive = 0.
-    pub win: bool,
-    pub outcome: Option<Outcome>,
-    pub green_alive: u32,
-    pub red_alive: u32,
-    /// Red agents killed by green.
-    pub kills: u32,
-    /// Green agents lost.
-    pub losses: u32,
-    /// (N_green − green alive) / N_green.
-    pub self_damage: f64,
-    /// Simulated time at the end (at elimination if it ended early), s.
-    pub time: f64,
-    pub steps: u32,
-    /// Health lost to attacks by each team over the episode.
-    pub green_damage: f64,
-    pub red_damage: f64,
-}
-
-impl AdversarialEpisode {
-    /// Red health lost / green health lost (`None` if green lost none).
-    pub fn exchange_ratio(&self) -> Option<f64> {
-        (self.green_damage > 0.0).then(|| self.red_damage / self.green_damage)
-    }
-
-    /// Reads the outcome from an env (normally once it is done).
-    pub fn from_env(env: &Env) -> Self {
-        let info = env.info();
-        let n_green = env.n_green() as u32;
-        Self {
-            win: info.green.alive > 0 && info.red.alive == 0,
-            outcome: info.outcome,
-            green_alive: info.green.alive,
-            red_alive: info.red.alive,
-            kills: info.green.kills,
-            losses: n_green - info.green.alive,
-            self_damage: f64::from(n_green - info.green.alive) / f64::from(n_green),
-            time: info.time,
-            steps: info.step,
-            green_damage: info.green.damage_taken,
-            red_damage: info.red.damage_taken,
-        }
-    }
 }
 
 /// Mean and (population) standard deviation; (0, 0) for an empty slice.

@@ -4,8 +4,8 @@
 //! The grid is rebuilt once per step (a counting sort, no allocation) and serves contacts,
 //! observations, rewards, attack geometry and the scripted red targeting (SIM_MARL.md §8.11).
 
+use crate::arena::{Arena, Vec2};
 use crate::config::{Boundary, MAX_NEIGHBOURS};
-use crate::world::{Arena, Vec2};
 
 /// Marks an empty neighbour slot.
 pub const NONE: u32 = u32::MAX;

@@ -1,17 +1,14 @@
 //! Policies that drive the learning rows without a trained network: uniform random actions and
-//! hand-written scripted controllers (baselines, demos, benchmarks), plus an episode runner
-//! that any `FnMut(&[f32] obs, &mut [f32] actions)` — a trained actor too — can drive.
+//! hand-written scripted controllers (baselines, demos, benchmarks), each a [`Controller`].
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::{SimConfig, Task};
-use crate::env::Env;
-use crate::metrics::{AdversarialEpisode, FlockingEpisode};
 
-/// A policy: reads all rows' observations (n_agents × obs_dim) and writes all rows' actions
-/// (n_agents × 2, in [−1, 1]); the env reads only the learning rows.
-pub type Policy = Box<dyn FnMut(&[f32], &mut [f32]) + Send>;
+/// An action function: reads all rows' observations (n_agents × obs_dim) and writes all rows'
+/// actions (n_agents × 2, in [−1, 1]); the env reads only the learning rows.
+pub type Controller = Box<dyn FnMut(&[f32], &mut [f32]) + Send>;
 
 /// Uniform random actions in [−1, 1]² from a seeded stream.
 pub fn random(seed: u64) -> impl FnMut(&[f32], &mut [f32]) + Send {
@@ -75,36 +72,5 @@ pub fn scripted(cfg: &SimConfig) -> impl FnMut(&[f32], &mut [f32]) + Send {
             a[0] = f[0].clamp(-1.0, 1.0);
             a[1] = f[1].clamp(-1.0, 1.0);
         }
-    }
-}
-
-/// The figures of one finished episode.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-#[serde(tag = "family", rename_all = "lowercase")]
-pub enum Episode {
-    Flocking(FlockingEpisode),
-    Adversarial(AdversarialEpisode),
-}
-
-/// Runs one episode from `reset(seed)` until done, calling `on_step` after every step (for
-/// recording frames), and returns its metrics.
-pub fn run_episode(
-    env: &mut Env,
-    seed: u64,
-    policy: &mut dyn FnMut(&[f32], &mut [f32]),
-    mut on_step: impl FnMut(&Env),
-) -> Episode {
-    env.reset(seed);
-    let mut actions = vec![0.0f32; env.n_agents() * env.act_dim()];
-    let mut flocking = FlockingEpisode::default();
-    while !env.done() {
-        policy(env.obs(), &mut actions);
-        env.step(&actions);
-        flocking.record(env);
-        on_step(env);
-    }
-    match env.config().task {
-        Task::Flocking(_) => Episode::Flocking(flocking),
-        Task::Adversarial(_) => Episode::Adversarial(AdversarialEpisode::from_env(env)),
     }
 }

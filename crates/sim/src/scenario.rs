@@ -13,11 +13,11 @@ use std::fmt;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::arena::{Arena, Vec2};
 use crate::config::{Family, RedModel, SimConfig, SimError, Task};
 use crate::env::{Env, Outcome};
 use crate::flocking::DEMO_PATH;
 use crate::render::Frame;
-use crate::world::{Arena, Vec2};
 
 /// The demo's environment: fixed walls, L = 6 (paper §V-B).
 pub const ENVIRONMENT: [f64; 2] = [1.0, 6.0];

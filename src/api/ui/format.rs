@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 
 use maud::{html, Markup};
-use skillgraph_graph::library::ClassValue;
+use skillgraph_graph::manifest::ClassValue;
 use skillgraph_graph::schema::Feature;
 
 /// A number with `digits` decimals, without a trailing `-0`.

@@ -10,7 +10,7 @@ use axum::Form;
 use maud::{html, Markup};
 use serde::Deserialize;
 use serde_json::Value;
-use skillgraph_graph::library::{EnvClass, TaskClass};
+use skillgraph_graph::manifest::{EnvClass, TaskClass};
 use skillgraph_graph::Schema;
 
 use super::auth::{CsrfForm, Viewer};
@@ -335,7 +335,7 @@ pub async fn page(
     let family = schema.families.iter().find(|f| f.name == skill.family);
     let features_table =
         |features: &[skillgraph_graph::schema::Feature],
-         values: &BTreeMap<String, skillgraph_graph::library::ClassValue>| {
+         values: &BTreeMap<String, skillgraph_graph::manifest::ClassValue>| {
             html! {
                 table.compact {
                     thead { tr { th scope="col" { "feature" } th scope="col" { "value" } th scope="col" { "unit" } } }

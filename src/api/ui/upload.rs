@@ -9,7 +9,7 @@ use axum::http::StatusCode;
 use axum::response::{IntoResponse, Redirect};
 use maud::{html, Markup};
 use serde::Deserialize;
-use skillgraph_graph::library::ClassValue;
+use skillgraph_graph::manifest::ClassValue;
 use skillgraph_graph::schema::Feature;
 use skillgraph_graph::Schema;
 

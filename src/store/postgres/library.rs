@@ -1,6 +1,6 @@
 //! PostgreSQL twins of [`crate::store::library`].
 
-use skillgraph_graph::library::{EnvClass, TaskClass};
+use skillgraph_graph::manifest::{EnvClass, TaskClass};
 use skillgraph_graph::{Library, Schema};
 use sqlx::PgConnection;
 

@@ -4,7 +4,7 @@
 use std::f64::consts::PI;
 
 use skillgraph_sim::adversarial::attacks;
-use skillgraph_sim::metrics::AdversarialEpisode;
+use skillgraph_sim::episode::{self, AdversarialEpisode};
 use skillgraph_sim::{policy, Boundary, Env, Outcome, RedModel, SimConfig, Task, Vec2, NONE};
 
 use crate::helpers::{adversarial, assert_close, env};
@@ -354,7 +354,8 @@ fn scripted_green_and_paper_red_under_identical_rules_win_alike() {
     let mut green = policy::scripted(&cfg);
     let (mut green_wins, mut red_wins) = (0i32, 0i32);
     for seed in 0..200 {
-        let policy::Episode::Adversarial(r) = policy::run_episode(&mut e, seed, &mut green, |_| {})
+        let episode::Episode::Adversarial(r) =
+            episode::run_episode(&mut e, seed, &mut green, |_| {})
         else {
             unreachable!()
         };
@@ -471,8 +472,8 @@ fn scripted_red_beats_random_green_in_most_seeds() {
     let mut random = policy::random(11);
     let mut red_ahead = 0;
     for seed in 0..10 {
-        let policy::Episode::Adversarial(result) =
-            policy::run_episode(&mut e, seed, &mut random, |_| {})
+        let episode::Episode::Adversarial(result) =
+            episode::run_episode(&mut e, seed, &mut random, |_| {})
         else {
             unreachable!()
         };

@@ -7,8 +7,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
+use crate::error::GraphError;
 use crate::schema::{Feature, Schema};
-use crate::GraphError;
 
 /// `format` field of a library manifest.
 pub const LIBRARY_FORMAT: &str = "skillgraph-library";
