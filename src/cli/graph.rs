@@ -98,7 +98,7 @@ impl Protocol {
     pub fn config(&self) -> TrainProtocol {
         let mut cfg = TrainProtocol::default();
         if let Some(p) = self.loss {
-            p.apply(&mut cfg);
+            cfg.set_loss(p);
         }
         if let Some(s) = self.seed {
             cfg.seed = s;
