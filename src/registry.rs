@@ -12,7 +12,7 @@ use tokio::runtime::Runtime;
 
 use crate::config::Config;
 use crate::graph::train::{train, TrainProgress};
-use crate::graph::{GraphError, GraphModel, Library, TrainConfig};
+use crate::graph::{GraphError, GraphModel, Library, TrainProtocol};
 use crate::service::Service;
 
 /// Where the library and the models live.
@@ -66,7 +66,7 @@ impl Registry {
 
     /// Trains a model on the stored library (progress on stderr), stores it and makes it the
     /// active version.
-    pub fn train(&self, cfg: &TrainConfig) -> anyhow::Result<GraphModel> {
+    pub fn train(&self, cfg: &TrainProtocol) -> anyhow::Result<GraphModel> {
         let library = self.library()?;
         let model = train_with_progress(&library, cfg)?;
         self.runtime.block_on(self.service.add_model(model.clone()))?;
@@ -105,7 +105,7 @@ impl Registry {
             library.fingerprint()
         );
         eprintln!("no trained graph model for the current library; training one (default protocol)");
-        self.train(&TrainConfig::default())
+        self.train(&TrainProtocol::default())
     }
 }
 
@@ -115,7 +115,7 @@ pub fn model_for(paths: &Paths, library: &Library) -> anyhow::Result<GraphModel>
     Registry::open(paths)?.model_for(library)
 }
 
-fn train_with_progress(library: &Library, cfg: &TrainConfig) -> Result<GraphModel, GraphError> {
+fn train_with_progress(library: &Library, cfg: &TrainProtocol) -> Result<GraphModel, GraphError> {
     let bar = ProgressBar::new(cfg.iterations as u64);
     bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
     bar.set_style(

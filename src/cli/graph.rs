@@ -6,11 +6,11 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 
 use crate::cli::InputError;
+use crate::graph::curve::plot_curve;
 use crate::graph::decision::DecisionKind;
 use crate::graph::encoder::Activation;
 use crate::graph::model::SHIPPED_MODEL_FILE;
-use crate::graph::train::{plot_curve, LossPreset};
-use crate::graph::{DecisionConfig, FeatureInput, GraphError, Query, QueryResult, TrainConfig};
+use crate::graph::{DecisionConfig, FeatureInput, GraphError, LossPreset, Query, QueryResult, TrainProtocol};
 pub use crate::registry::{model_for, Paths};
 use crate::registry::Registry;
 
@@ -85,10 +85,10 @@ fn parse_activation(s: &str) -> Result<Activation, String> {
 }
 
 impl Protocol {
-    pub fn config(&self) -> TrainConfig {
-        let mut cfg = TrainConfig::default();
+    pub fn config(&self) -> TrainProtocol {
+        let mut cfg = TrainProtocol::default();
         if let Some(p) = self.loss {
-            p.apply(&mut cfg);
+            cfg.set_loss(p);
         }
         if let Some(s) = self.seed {
             cfg.seed = s;
