@@ -262,8 +262,6 @@ fn backward(
     }
 }
 
-}
-
 /// Σ_k f(k) over `0..dim` in eight interleaved partial sums (so the compiler vectorises it), the
 /// order of [`crate::transh::dot`].
 #[inline(always)]
