@@ -225,6 +225,18 @@ pub fn png(frame: &Frame, path: &Path) -> Result<(), RenderError> {
     root.present().map_err(|e| draw_err(path, e))
 }
 
+/// Draws one frame into an RGB buffer: `SIZE.1` rows of `SIZE.0` pixels, 3 bytes each.
+pub fn rgb(frame: &Frame) -> Result<Vec<u8>, RenderError> {
+    let mut buffer = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    {
+        let path = Path::new("rgb buffer");
+        let root = BitMapBackend::with_buffer(&mut buffer, SIZE).into_drawing_area();
+        draw(frame, &root, path)?;
+        root.present().map_err(|e| draw_err(path, e))?;
+    }
+    Ok(buffer)
+}
+
 /// Draws the env's current state into a PNG file.
 pub fn snapshot(env: &Env, path: &Path) -> Result<(), RenderError> {
     png(&Frame::capture(env), path)
