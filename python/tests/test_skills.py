@@ -12,7 +12,11 @@ from skillgraph import _native, skills
 from conftest import SKILLS
 
 NAMES = ["floc_3_fixed", "floc_5_periodic", "adve_2_fixed"]
+#: onnxruntime's float32 pass matches the Rust kernels to 1e-6 (measured ≤ 4e-7). numpy's BLAS and
+#: torch sum the 64 products of a layer in other orders: a few ulp of pre-activations that reach
+#: ~70, measured up to ~4.5e-6 on the actions (docs/python.md), so they are held to 1e-5.
 TOLERANCE = 1e-6
+LOOSE_TOLERANCE = 1e-5
 
 
 def observations(skill: skills.Skill, rows: int = 1000, seed: int = 0) -> np.ndarray:
@@ -40,7 +44,7 @@ def test_numpy_actor_equals_the_rust_actor(skill: skills.Skill) -> None:
     obs = observations(skill)
     diff = np.abs(skill.act(obs) - skill.act_native(obs)).max()
     print(f"{skill.name}: numpy vs Rust max |diff| = {diff:.2e}")
-    assert diff <= TOLERANCE
+    assert diff <= LOOSE_TOLERANCE
 
 
 def test_onnx_export_equals_the_rust_actor(skill: skills.Skill, tmp_path) -> None:
@@ -71,7 +75,7 @@ def test_torch_module_equals_the_rust_actor(skill: skills.Skill) -> None:
         out = module(torch.from_numpy(obs)).numpy()
     diff = np.abs(out - skill.act_native(obs)).max()
     print(f"{skill.name}: torch vs Rust max |diff| = {diff:.2e}")
-    assert diff <= TOLERANCE
+    assert diff <= LOOSE_TOLERANCE
 
 
 def test_blend_equals_the_rust_blend() -> None:
@@ -81,7 +85,7 @@ def test_blend_equals_the_rust_blend() -> None:
     mine = skills.blend([(a, 0.7), (b, 0.3)], obs)
     rust = _native.blend([(a.native, 0.7), (b.native, 0.3)], obs)
     assert mine.dtype == np.float64 and mine.shape == (500, 2)
-    assert np.abs(mine - rust).max() <= TOLERANCE
+    assert np.abs(mine - rust).max() <= LOOSE_TOLERANCE
     np.testing.assert_allclose(skills.blend([(a, 1.0)], obs), a.act(obs).astype(np.float64))
 
 
