@@ -31,7 +31,8 @@ const TEXT_EXTENSIONS: [&str; 14] = [
 /// Migrations already released: sqlx stores each applied migration's checksum and refuses to
 /// start on a database whose migration file has changed since, so their comments stay as they
 /// are. Every later migration is checked.
-const RELEASED_MIGRATIONS: [&str; 2] = ["migrations/0001_init.sql", "migrations/0002_hardening.sql"];
+const RELEASED_MIGRATIONS: [&str; 2] =
+    ["migrations/0001_init.sql", "migrations/0002_hardening.sql"];
 
 /// Names of notes that only existed outside the repository.
 const NOTE_NAMES: [&str; 4] = ["SPEC.md", "SIM_MARL.md", "SPEC §", "SIM_MARL §"];
@@ -161,7 +162,12 @@ fn no_file_cites_notes_or_tracker_numbers_outside_the_repository() {
         for (i, line) in text.lines().enumerate() {
             if let Some(why) = outside_reference(line) {
                 let rel = path.strip_prefix(root).unwrap_or(path);
-                found.push(format!("{}:{}: {why}: {}", rel.display(), i + 1, line.trim()));
+                found.push(format!(
+                    "{}:{}: {why}: {}",
+                    rel.display(),
+                    i + 1,
+                    line.trim()
+                ));
             }
         }
     }
