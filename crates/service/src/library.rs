@@ -11,7 +11,7 @@ use skillgraph_graph::{GraphError, Library, Schema};
 
 use super::{weights, Service, ServiceError};
 use skillgraph_store::skills::{NewSkill, SkillFilter, SkillRecord, SkillStatus};
-use skillgraph_store::{library as lib_rows, skills as skill_rows, Conn};
+use skillgraph_store::{catalog as catalog_rows, skills as skill_rows, Conn};
 
 /// An environment class for a new skill: an existing one by name, or a new one.
 #[derive(Clone, Debug, PartialEq)]
@@ -82,7 +82,7 @@ async fn ensure_env_class(
     class: &EnvClass,
     field: &str,
 ) -> Result<(), ServiceError> {
-    match lib_rows::env_classes(&mut *conn)
+    match catalog_rows::env_classes(&mut *conn)
         .await?
         .into_iter()
         .find(|c| c.name == class.name)
@@ -95,7 +95,7 @@ async fn ensure_env_class(
                 class.name
             ),
         )),
-        None => Ok(lib_rows::insert_env_class(conn, class).await?),
+        None => Ok(catalog_rows::insert_env_class(conn, class).await?),
     }
 }
 
@@ -104,7 +104,7 @@ async fn ensure_task_class(
     class: &TaskClass,
     field: &str,
 ) -> Result<(), ServiceError> {
-    match lib_rows::task_classes(&mut *conn)
+    match catalog_rows::task_classes(&mut *conn)
         .await?
         .into_iter()
         .find(|c| c.name == class.name)
@@ -114,7 +114,7 @@ async fn ensure_task_class(
             field,
             format!("task class `{}` exists with other features", class.name),
         )),
-        None => Ok(lib_rows::insert_task_class(conn, class).await?),
+        None => Ok(catalog_rows::insert_task_class(conn, class).await?),
     }
 }
 
@@ -123,18 +123,18 @@ impl Service {
     /// and curve files) in one transaction.
     pub(super) async fn import_library_if_new(&self) -> Result<(), ServiceError> {
         let mut tx = self.store.begin().await?;
-        if lib_rows::schema(&mut tx).await?.is_some() {
+        if catalog_rows::schema(&mut tx).await?.is_some() {
             return Ok(());
         }
         let dir = &self.config.library_dir;
         let library = Library::load(dir)
             .map_err(|e| ServiceError::Internal(format!("cannot import the skill library: {e}")))?;
-        lib_rows::set_schema(&mut tx, &library.schema).await?;
+        catalog_rows::set_schema(&mut tx, &library.schema).await?;
         for class in &library.environments {
-            lib_rows::insert_env_class(&mut tx, class).await?;
+            catalog_rows::insert_env_class(&mut tx, class).await?;
         }
         for class in &library.tasks {
-            lib_rows::insert_task_class(&mut tx, class).await?;
+            catalog_rows::insert_task_class(&mut tx, class).await?;
         }
         for skill in &library.skills {
             self.import_skill(&mut tx, dir, skill).await?;
@@ -196,7 +196,7 @@ impl Service {
     /// The active library (what the next training run trains on).
     pub async fn library(&self) -> Result<Library, ServiceError> {
         let mut conn = self.store.read().await?;
-        lib_rows::snapshot(&mut conn)
+        catalog_rows::snapshot(&mut conn)
             .await?
             .ok_or_else(|| ServiceError::Internal("the library was never imported".into()))
     }
@@ -208,7 +208,7 @@ impl Service {
     /// Adds a task family to the schema.
     pub async fn add_family(&self, family: Family) -> Result<Schema, ServiceError> {
         let mut tx = self.store.begin().await?;
-        let mut schema = lib_rows::schema(&mut tx)
+        let mut schema = catalog_rows::schema(&mut tx)
             .await?
             .ok_or_else(|| ServiceError::Internal("no schema".into()))?;
         if schema.families.iter().any(|f| f.name == family.name) {
@@ -229,18 +229,18 @@ impl Service {
             }
             other => other.into(),
         })?;
-        lib_rows::set_schema(&mut tx, &schema).await?;
+        catalog_rows::set_schema(&mut tx, &schema).await?;
         skillgraph_store::commit(tx).await?;
         self.library_changed.notify_one();
         Ok(schema)
     }
 
     pub async fn env_classes(&self) -> Result<Vec<EnvClass>, ServiceError> {
-        Ok(lib_rows::env_classes(&mut *self.store.read().await?).await?)
+        Ok(catalog_rows::env_classes(&mut *self.store.read().await?).await?)
     }
 
     pub async fn task_classes(&self) -> Result<Vec<TaskClass>, ServiceError> {
-        Ok(lib_rows::task_classes(&mut *self.store.read().await?).await?)
+        Ok(catalog_rows::task_classes(&mut *self.store.read().await?).await?)
     }
 
     pub async fn list_skills(
@@ -319,11 +319,11 @@ impl Service {
                 ),
             ));
         }
-        let mut library = lib_rows::snapshot(&mut *tx)
+        let mut library = catalog_rows::snapshot(&mut *tx)
             .await?
             .ok_or_else(|| ServiceError::Internal("no library".into()))?;
         let env = match &upload.environment {
-            EnvRef::Named(name) => lib_rows::env_classes(&mut *tx)
+            EnvRef::Named(name) => catalog_rows::env_classes(&mut *tx)
                 .await?
                 .into_iter()
                 .find(|c| &c.name == name)
@@ -339,7 +339,7 @@ impl Service {
             },
         };
         let task = match &upload.task {
-            TaskRef::Named(name) => lib_rows::task_classes(&mut *tx)
+            TaskRef::Named(name) => catalog_rows::task_classes(&mut *tx)
                 .await?
                 .into_iter()
                 .find(|c| &c.name == name)

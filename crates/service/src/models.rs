@@ -150,7 +150,7 @@ impl Service {
         if model_rows::count(&mut tx).await? > 0 {
             return Ok(());
         }
-        let library = skillgraph_store::library::snapshot(&mut tx)
+        let library = skillgraph_store::catalog::snapshot(&mut tx)
             .await?
             .ok_or_else(|| ServiceError::Internal("no library".into()))?;
         let model = match GraphModel::load(&path, &library) {

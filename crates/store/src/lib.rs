@@ -1,37 +1,40 @@
 //! The only place with SQL, for two backends behind one typed API: SQLite (the default: WAL, busy
-//! timeout, foreign keys, migrations from `migrations/`) and PostgreSQL (`database_url =
-//! "postgres://…"`, migrations from `migrations/postgres/`), and the rows ⇄ domain conversions of
-//! the service's tables.
+//! timeout, foreign keys, migrations from `migrations/sqlite/`) and PostgreSQL (`database_url =
+//! "postgres://…"`, migrations from `migrations/postgres/`).
 //!
-//! Every row function takes a [`Conn`] (a pooled connection or a write transaction of either
-//! backend). Its body is the SQLite query; a PostgreSQL connection is handed at the top to the
-//! function of the same name in [`postgres`], which has its own queries (`$N` parameters,
-//! `sg_now()`, `FOR UPDATE SKIP LOCKED`, `pg_notify`). No SQL text is rewritten.
+//! Every aggregate (`catalog`, `skills`, `models`, `runs`, `jobs`, `tokens`) is a module of typed
+//! functions taking a [`Conn`] (a pooled connection or a write transaction of either backend);
+//! [`dispatch`] hands each call to the function of the same name in [`sqlite`] or [`postgres`],
+//! sibling modules that each own their dialect's queries. Both read and write the domain types of
+//! [`records`]; what their rows share is decoded once, in [`rows`].
 
+pub mod catalog;
+mod conn;
+mod dispatch;
 mod error;
 pub mod jobs;
-pub mod library;
+mod location;
 pub mod models;
 pub mod postgres;
+mod records;
+mod rows;
 pub mod runs;
 pub mod skills;
+mod sqlite;
 pub mod tokens;
 
-use std::ops::{Deref, DerefMut};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::str::FromStr;
 use std::time::Duration;
 
-use futures_core::future::BoxFuture;
-use futures_core::stream::BoxStream;
-use sqlx::pool::PoolConnection;
 use sqlx::postgres::{PgConnectOptions, PgConnection, PgPool, PgPoolOptions};
-use sqlx::sqlite::{
-    SqliteConnectOptions, SqliteConnection, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous,
-};
-use sqlx::{Connection, Either, Executor, Postgres, Sqlite, SqlitePool, Transaction};
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::{Connection, SqlitePool};
 
+use conn::Inner;
+pub use conn::{commit, Backend, Conn, Pooled, Tx};
 pub use error::StoreError;
+pub use location::{redact, Location};
 
 /// How long a connection waits for another writer before failing with SQLITE_BUSY.
 const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
@@ -41,51 +44,6 @@ const READ_CONNECTIONS: u32 = 8;
 const PG_CONNECTIONS: u32 = 16;
 /// How long a PostgreSQL statement waits for a lock (the write lock included) before failing.
 const PG_LOCK_TIMEOUT: &str = "30s";
-
-/// Where the data lives: a SQLite file (the default) or a PostgreSQL database.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Location {
-    Sqlite(PathBuf),
-    Postgres(String),
-}
-
-impl Location {
-    /// `postgres://…` / `postgresql://…` → PostgreSQL; `sqlite:PATH` or `sqlite://PATH` → that
-    /// SQLite file; anything else is refused with the reason.
-    pub fn parse(url: &str) -> Result<Location, String> {
-        if url.starts_with("postgres://") || url.starts_with("postgresql://") {
-            PgConnectOptions::from_str(url).map_err(|e| format!("`{}`: {e}", redact(url)))?;
-            return Ok(Location::Postgres(url.to_string()));
-        }
-        if let Some(path) = url
-            .strip_prefix("sqlite://")
-            .or_else(|| url.strip_prefix("sqlite:"))
-        {
-            if path.is_empty() {
-                return Err("a sqlite: URL needs a file path".into());
-            }
-            return Ok(Location::Sqlite(PathBuf::from(path)));
-        }
-        Err(format!(
-            "`{}` is neither a postgres:// nor a sqlite: URL",
-            redact(url)
-        ))
-    }
-}
-
-/// A database URL with its password replaced by `***`, for messages and logs.
-pub fn redact(url: &str) -> String {
-    match (url.find("://"), url.rfind('@')) {
-        (Some(scheme), Some(at)) if at > scheme => {
-            let userinfo = &url[scheme + 3..at];
-            match userinfo.split_once(':') {
-                Some((user, _)) => format!("{}{user}:***{}", &url[..scheme + 3], &url[at..]),
-                None => url.to_string(),
-            }
-        }
-        _ => url.to_string(),
-    }
-}
 
 #[derive(Clone, Debug)]
 enum Pools {
@@ -111,162 +69,6 @@ pub struct Store {
     pools: Pools,
 }
 
-/// Which backend a connection belongs to, with the connection.
-pub enum Backend<'a> {
-    Sqlite(&'a mut SqliteConnection),
-    Postgres(&'a mut PgConnection),
-}
-
-#[derive(Debug)]
-enum Inner {
-    SqliteTx(Transaction<'static, Sqlite>),
-    SqlitePooled(PoolConnection<Sqlite>),
-    PgTx(Transaction<'static, Postgres>),
-    PgPooled(PoolConnection<Postgres>),
-}
-
-/// The database connection type that the row functions take, inside or outside a transaction,
-/// of either backend. Queries written for SQLite run on it directly (it is a SQLite
-/// [`Executor`]); [`Conn::pg`] gives the PostgreSQL connection to the PostgreSQL queries.
-#[derive(Debug)]
-pub struct Conn(Inner);
-
-impl Conn {
-    /// The PostgreSQL connection, when this is one.
-    pub fn pg(&mut self) -> Option<&mut PgConnection> {
-        match &mut self.0 {
-            Inner::PgTx(tx) => Some(&mut **tx),
-            Inner::PgPooled(c) => Some(&mut **c),
-            _ => None,
-        }
-    }
-
-    fn sqlite(&mut self) -> Option<&mut SqliteConnection> {
-        match &mut self.0 {
-            Inner::SqliteTx(tx) => Some(&mut **tx),
-            Inner::SqlitePooled(c) => Some(&mut **c),
-            _ => None,
-        }
-    }
-
-    /// The backend and its connection (for code that runs portable SQL on either).
-    pub fn backend(&mut self) -> Backend<'_> {
-        match &mut self.0 {
-            Inner::SqliteTx(tx) => Backend::Sqlite(&mut **tx),
-            Inner::SqlitePooled(c) => Backend::Sqlite(&mut **c),
-            Inner::PgTx(tx) => Backend::Postgres(&mut **tx),
-            Inner::PgPooled(c) => Backend::Postgres(&mut **c),
-        }
-    }
-}
-
-fn not_sqlite() -> sqlx::Error {
-    sqlx::Error::Configuration(
-        "a SQLite query reached a PostgreSQL connection (a row function lacks its PostgreSQL twin)"
-            .into(),
-    )
-}
-
-/// SQLite queries run on a [`Conn`] of the SQLite backend; on a PostgreSQL one they fail with a
-/// configuration error (every row function hands PostgreSQL connections on before that).
-impl<'c> Executor<'c> for &'c mut Conn {
-    type Database = Sqlite;
-
-    fn fetch_many<'e, 'q: 'e, E>(
-        self,
-        query: E,
-    ) -> BoxStream<
-        'e,
-        Result<Either<sqlx::sqlite::SqliteQueryResult, sqlx::sqlite::SqliteRow>, sqlx::Error>,
-    >
-    where
-        'c: 'e,
-        E: 'q + sqlx::Execute<'q, Sqlite>,
-    {
-        match self.sqlite() {
-            Some(c) => c.fetch_many(query),
-            None => Box::pin(futures_util::stream::once(async { Err(not_sqlite()) })),
-        }
-    }
-
-    fn fetch_optional<'e, 'q: 'e, E>(
-        self,
-        query: E,
-    ) -> BoxFuture<'e, Result<Option<sqlx::sqlite::SqliteRow>, sqlx::Error>>
-    where
-        'c: 'e,
-        E: 'q + sqlx::Execute<'q, Sqlite>,
-    {
-        match self.sqlite() {
-            Some(c) => c.fetch_optional(query),
-            None => Box::pin(async { Err(not_sqlite()) }),
-        }
-    }
-
-    fn prepare_with<'e, 'q: 'e>(
-        self,
-        sql: &'q str,
-        parameters: &'e [sqlx::sqlite::SqliteTypeInfo],
-    ) -> BoxFuture<'e, Result<sqlx::sqlite::SqliteStatement<'q>, sqlx::Error>>
-    where
-        'c: 'e,
-    {
-        match self.sqlite() {
-            Some(c) => c.prepare_with(sql, parameters),
-            None => Box::pin(async { Err(not_sqlite()) }),
-        }
-    }
-
-    fn describe<'e, 'q: 'e>(
-        self,
-        sql: &'q str,
-    ) -> BoxFuture<'e, Result<sqlx::Describe<Sqlite>, sqlx::Error>>
-    where
-        'c: 'e,
-    {
-        match self.sqlite() {
-            Some(c) => c.describe(sql),
-            None => Box::pin(async { Err(not_sqlite()) }),
-        }
-    }
-}
-
-/// A write transaction ([`Store::begin`]); dropped without [`commit`], it rolls back.
-#[derive(Debug)]
-pub struct Tx(Conn);
-
-/// A pooled connection for reads ([`Store::read`]).
-#[derive(Debug)]
-pub struct Pooled(Conn);
-
-macro_rules! deref_to_conn {
-    ($t:ty) => {
-        impl Deref for $t {
-            type Target = Conn;
-            fn deref(&self) -> &Conn {
-                &self.0
-            }
-        }
-        impl DerefMut for $t {
-            fn deref_mut(&mut self) -> &mut Conn {
-                &mut self.0
-            }
-        }
-    };
-}
-deref_to_conn!(Tx);
-deref_to_conn!(Pooled);
-
-/// Commits a write transaction.
-pub async fn commit(tx: Tx) -> Result<(), StoreError> {
-    match tx.0 .0 {
-        Inner::SqliteTx(tx) => tx.commit().await?,
-        Inner::PgTx(tx) => tx.commit().await?,
-        Inner::SqlitePooled(_) | Inner::PgPooled(_) => unreachable!("a Tx holds a transaction"),
-    }
-    Ok(())
-}
-
 impl Store {
     /// Opens (creating if missing) the SQLite database at `path` and applies pending migrations.
     pub async fn open(path: &Path) -> Result<Store, StoreError> {
@@ -282,7 +84,9 @@ impl Store {
             .max_connections(1)
             .connect_with(options.clone())
             .await?;
-        sqlx::migrate!("../../migrations").run(&writer).await?;
+        sqlx::migrate!("../../migrations/sqlite")
+            .run(&writer)
+            .await?;
         let reader = SqlitePoolOptions::new()
             .max_connections(READ_CONNECTIONS)
             .connect_with(options)
@@ -303,7 +107,9 @@ impl Store {
             .acquire_timeout(Duration::from_secs(30))
             .connect_with(options.clone())
             .await?;
-        sqlx::migrate!("../../migrations/postgres").run(&pool).await?;
+        sqlx::migrate!("../../migrations/postgres")
+            .run(&pool)
+            .await?;
         Ok(Store {
             pools: Pools::Postgres { pool, options },
         })
@@ -466,7 +272,9 @@ mod tests {
     use super::*;
 
     fn versions(dir: &str) -> Vec<String> {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(dir);
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../..")
+            .join(dir);
         let mut v: Vec<String> = std::fs::read_dir(&dir)
             .unwrap()
             .filter_map(|e| {
@@ -482,27 +290,8 @@ mod tests {
 
     #[test]
     fn each_sqlite_migration_has_its_postgres_twin() {
-        let sqlite = versions("migrations");
+        let sqlite = versions("migrations/sqlite");
         assert!(!sqlite.is_empty());
         assert_eq!(sqlite, versions("migrations/postgres"));
-    }
-
-    #[test]
-    fn database_urls_name_their_backend() {
-        assert_eq!(
-            Location::parse("postgres://u:p@db:5432/sg").unwrap(),
-            Location::Postgres("postgres://u:p@db:5432/sg".into())
-        );
-        assert!(matches!(
-            Location::parse("postgresql://db/sg"),
-            Ok(Location::Postgres(_))
-        ));
-        assert_eq!(
-            Location::parse("sqlite:/var/sg.db").unwrap(),
-            Location::Sqlite("/var/sg.db".into())
-        );
-        assert!(Location::parse("sqlite:").is_err());
-        let err = Location::parse("mysql://u:secret@db/sg").unwrap_err();
-        assert!(err.contains("u:***@db") && !err.contains("secret"), "{err}");
     }
 }

@@ -1,17 +1,17 @@
-//! PostgreSQL twins of [`crate::jobs`]. A claim takes the oldest queued job that no other
+//! PostgreSQL queries of [`crate::jobs`]. A claim takes the oldest queued job that no other
 //! transaction holds (`FOR UPDATE SKIP LOCKED`), so replicas and workers never claim one job twice
 //! nor wait for each other's claims. Lease times come from the database's clock (`sg_now()`).
 
 use sqlx::PgConnection;
 
-use crate::jobs::{record, JobRecord, JobStatus, NewJob, Row, SELECT};
+use super::NOW;
+use crate::records::jobs::{JobRecord, JobStatus, NewJob};
+use crate::rows::jobs::{effective, record, select, select_effective, Row};
+use crate::rows::{page, to_json};
 use crate::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, job: &NewJob<'_>) -> Result<i64, StoreError> {
-    let (status, error) = match job.failed {
-        None => ("queued", None),
-        Some(reason) => ("failed", Some(reason)),
-    };
+    let (status, error) = job.initial_state();
     let (id,): (i64,) = sqlx::query_as(
         "INSERT INTO jobs (status, base_skill, family, environment, task, dedupe_key, episodes, error,
              requester)
@@ -20,8 +20,8 @@ pub async fn insert(conn: &mut PgConnection, job: &NewJob<'_>) -> Result<i64, St
     .bind(status)
     .bind(job.base_skill)
     .bind(job.family)
-    .bind(serde_json::to_string(job.environment).expect("numbers serialise"))
-    .bind(serde_json::to_string(job.task).expect("numbers serialise"))
+    .bind(to_json(&job.environment))
+    .bind(to_json(&job.task))
     .bind(job.dedupe_key)
     .bind(job.episodes as i64)
     .bind(error)
@@ -31,38 +31,6 @@ pub async fn insert(conn: &mut PgConnection, job: &NewJob<'_>) -> Result<i64, St
     Ok(id)
 }
 
-/// The jobs as they are now (see `crate::jobs`): an expired lease reads as the next
-/// expiry will leave it, without writing.
-fn effective(max_attempts: u32) -> String {
-    let expired = "(status = 'running' AND lease_expires_at < sg_now())";
-    let exhausted = format!("({expired} AND attempts >= {max_attempts})");
-    format!(
-        "(SELECT id,
-            CASE WHEN {exhausted} THEN 'failed' WHEN {expired} THEN 'queued' ELSE status END
-                AS status,
-            base_skill, family, environment, task, dedupe_key, episodes, attempts,
-            CASE WHEN {expired} THEN NULL ELSE lease_owner END AS lease_owner,
-            CASE WHEN {expired} AND NOT {exhausted} THEN NULL ELSE lease_token END AS lease_token,
-            CASE WHEN {expired} THEN NULL ELSE lease_expires_at END AS lease_expires_at,
-            progress, result_skill,
-            CASE WHEN {exhausted} THEN 'the lease expired on each of ' || attempts || ' attempts'
-                ELSE error END AS error,
-            created_at,
-            CASE WHEN {expired} THEN lease_expires_at ELSE updated_at END AS updated_at
-        FROM jobs)"
-    )
-}
-
-fn select_effective(max_attempts: u32) -> String {
-    format!(
-        "SELECT id, status, base_skill, family, environment, task, episodes, attempts,
-            lease_owner, lease_token, lease_expires_at, progress, result_skill, error, created_at,
-            updated_at
-        FROM {} AS j",
-        effective(max_attempts)
-    )
-}
-
 pub async fn open_by_key(
     conn: &mut PgConnection,
     dedupe_key: &str,
@@ -70,7 +38,7 @@ pub async fn open_by_key(
 ) -> Result<Option<JobRecord>, StoreError> {
     let row: Option<Row> = sqlx::query_as(&format!(
         "{} WHERE dedupe_key = $1 AND status IN ('queued', 'running') ORDER BY id DESC LIMIT 1",
-        select_effective(max_attempts)
+        select_effective(NOW, max_attempts)
     ))
     .bind(dedupe_key)
     .fetch_optional(conn)
@@ -83,7 +51,8 @@ pub async fn latest_by_key(
     dedupe_key: &str,
 ) -> Result<Option<JobRecord>, StoreError> {
     let row: Option<Row> = sqlx::query_as(&format!(
-        "{SELECT} WHERE dedupe_key = $1 ORDER BY id DESC LIMIT 1"
+        "{} WHERE dedupe_key = $1 ORDER BY id DESC LIMIT 1",
+        select()
     ))
     .bind(dedupe_key)
     .fetch_optional(conn)
@@ -92,7 +61,7 @@ pub async fn latest_by_key(
 }
 
 pub async fn get(conn: &mut PgConnection, id: i64) -> Result<Option<JobRecord>, StoreError> {
-    let row: Option<Row> = sqlx::query_as(&format!("{SELECT} WHERE id = $1"))
+    let row: Option<Row> = sqlx::query_as(&format!("{} WHERE id = $1", select()))
         .bind(id)
         .fetch_optional(conn)
         .await?;
@@ -104,9 +73,10 @@ pub async fn succeeded_by_key(
     dedupe_key: &str,
 ) -> Result<Option<JobRecord>, StoreError> {
     let row: Option<Row> = sqlx::query_as(&format!(
-        "{SELECT} WHERE dedupe_key = $1 AND status = 'succeeded'
+        "{} WHERE dedupe_key = $1 AND status = 'succeeded'
              AND result_skill IN (SELECT name FROM skills WHERE status = 'active')
-         ORDER BY id DESC LIMIT 1"
+         ORDER BY id DESC LIMIT 1",
+        select()
     ))
     .bind(dedupe_key)
     .fetch_optional(conn)
@@ -147,11 +117,13 @@ pub async fn get_effective(
     id: i64,
     max_attempts: u32,
 ) -> Result<Option<JobRecord>, StoreError> {
-    let row: Option<Row> =
-        sqlx::query_as(&format!("{} WHERE id = $1", select_effective(max_attempts)))
-            .bind(id)
-            .fetch_optional(conn)
-            .await?;
+    let row: Option<Row> = sqlx::query_as(&format!(
+        "{} WHERE id = $1",
+        select_effective(NOW, max_attempts)
+    ))
+    .bind(id)
+    .fetch_optional(conn)
+    .await?;
     row.map(record).transpose()
 }
 
@@ -165,24 +137,21 @@ pub async fn list(
     let status = status.map(JobStatus::as_str);
     let (total,): (i64,) = sqlx::query_as(&format!(
         "SELECT COUNT(*) FROM {} AS j WHERE $1::text IS NULL OR status = $1",
-        effective(max_attempts)
+        effective(NOW, max_attempts)
     ))
     .bind(status)
     .fetch_one(&mut *conn)
     .await?;
     let rows: Vec<Row> = sqlx::query_as(&format!(
         "{} WHERE $1::text IS NULL OR status = $1 ORDER BY id DESC LIMIT $2 OFFSET $3",
-        select_effective(max_attempts)
+        select_effective(NOW, max_attempts)
     ))
     .bind(status)
     .bind(limit as i64)
     .bind(offset as i64)
     .fetch_all(conn)
     .await?;
-    Ok((
-        rows.into_iter().map(record).collect::<Result<_, _>>()?,
-        total as usize,
-    ))
+    page(rows, total, record)
 }
 
 pub async fn expire_leases(conn: &mut PgConnection, max_attempts: u32) -> Result<u64, StoreError> {

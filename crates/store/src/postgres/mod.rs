@@ -1,17 +1,20 @@
-//! The PostgreSQL twins of the row functions (same names, same meanings, same row types as the
-//! SQLite ones in the parent modules), plus the locks and channels replicas coordinate with.
+//! The PostgreSQL backend: each module owns the queries of one aggregate (`$N` parameters, the
+//! clock as `sg_now()`, ids from `RETURNING`), the mirror image of [`crate::sqlite`], plus the
+//! locks and channels replicas coordinate with.
 
-pub mod jobs;
-pub mod library;
-pub mod models;
-pub mod runs;
-pub mod skills;
-pub mod tokens;
+pub(crate) mod catalog;
+pub(crate) mod jobs;
+pub(crate) mod models;
+pub(crate) mod runs;
+pub(crate) mod skills;
+pub(crate) mod tokens;
 
 use sqlx::PgConnection;
 
 use super::StoreError;
 
+/// The current time as stored (the database's clock, the same text as SQLite's).
+pub(crate) const NOW: &str = "sg_now()";
 /// Key of the transaction-scoped advisory lock every write transaction takes first: writes are
 /// serialised across all replicas as SQLite's single writer serialises them in one process.
 pub const WRITE_LOCK: i64 = 0x736b_696c_6c01;

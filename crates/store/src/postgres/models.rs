@@ -1,10 +1,12 @@
-//! PostgreSQL twins of [`crate::models`]. Activation also notifies
+//! PostgreSQL queries of [`crate::models`]. Activation also notifies
 //! [`super::ACTIVATION_CHANNEL`] (delivered when the transaction commits).
 
 use sqlx::PgConnection;
 
 use super::ACTIVATION_CHANNEL;
-use crate::models::{record, ModelRecord, NewModel, Row, SELECT};
+use crate::records::models::{ModelRecord, NewModel};
+use crate::rows::models::{record, Row, SELECT};
+use crate::rows::page;
 use crate::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, model: &NewModel<'_>) -> Result<(), StoreError> {
@@ -57,10 +59,7 @@ pub async fn list(
             .bind(offset as i64)
             .fetch_all(conn)
             .await?;
-    Ok((
-        rows.into_iter().map(record).collect::<Result<_, _>>()?,
-        total as usize,
-    ))
+    page(rows, total, record)
 }
 
 pub async fn active_version(conn: &mut PgConnection) -> Result<Option<String>, StoreError> {

@@ -1,8 +1,10 @@
-//! PostgreSQL twins of [`crate::runs`].
+//! PostgreSQL queries of [`crate::runs`].
 
 use sqlx::PgConnection;
 
-use crate::runs::{record, NewRun, Row, RunRecord, SELECT};
+use crate::records::runs::{NewRun, RunRecord};
+use crate::rows::page;
+use crate::rows::runs::{record, Row, SELECT};
 use crate::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, run: &NewRun<'_>) -> Result<i64, StoreError> {
@@ -100,8 +102,5 @@ pub async fn list(
         .bind(offset as i64)
         .fetch_all(conn)
         .await?;
-    Ok((
-        rows.into_iter().map(record).collect::<Result<_, _>>()?,
-        total as usize,
-    ))
+    page(rows, total, record)
 }

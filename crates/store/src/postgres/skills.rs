@@ -1,9 +1,11 @@
-//! PostgreSQL twins of [`crate::skills`]. Weights stay content-addressed: one `weights`
+//! PostgreSQL queries of [`crate::skills`]. Weights stay content-addressed: one `weights`
 //! row (bytea) per SHA-256, shared by every skill with those bytes.
 
-use sqlx::{PgConnection, Postgres, QueryBuilder};
+use sqlx::{PgConnection, Postgres};
 
-use crate::skills::{record, NewSkill, Row, SkillFilter, SkillRecord, SELECT};
+use crate::records::skills::{NewSkill, SkillFilter, SkillRecord};
+use crate::rows::page;
+use crate::rows::skills::{count_query, page_query, record, Row, SELECT};
 use crate::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, skill: &NewSkill<'_>) -> Result<(), StoreError> {
@@ -45,45 +47,19 @@ pub async fn get(conn: &mut PgConnection, name: &str) -> Result<Option<SkillReco
     row.map(record).transpose()
 }
 
-fn push_filters(q: &mut QueryBuilder<'_, Postgres>, f: &SkillFilter) {
-    q.push(" WHERE 1 = 1");
-    if let Some(status) = f.status {
-        q.push(" AND s.status = ").push_bind(status.as_str());
-    }
-    if let Some(family) = &f.family {
-        q.push(" AND t.family = ").push_bind(family.clone());
-    }
-    if let Some(env) = &f.environment {
-        q.push(" AND s.environment = ").push_bind(env.clone());
-    }
-    if let Some(task) = &f.task {
-        q.push(" AND s.task = ").push_bind(task.clone());
-    }
-    match f.has_weights {
-        Some(true) => q.push(" AND s.weights_sha256 IS NOT NULL"),
-        Some(false) => q.push(" AND s.weights_sha256 IS NULL"),
-        None => q,
-    };
-}
-
 pub async fn list(
     conn: &mut PgConnection,
     filter: &SkillFilter,
 ) -> Result<(Vec<SkillRecord>, usize), StoreError> {
-    let mut count =
-        QueryBuilder::new("SELECT COUNT(*) FROM skills s JOIN task_classes t ON t.name = s.task");
-    push_filters(&mut count, filter);
-    let (total,): (i64,) = count.build_query_as().fetch_one(&mut *conn).await?;
-    let mut page = QueryBuilder::new(SELECT);
-    push_filters(&mut page, filter);
-    page.push(" ORDER BY s.id LIMIT ")
-        .push_bind(filter.limit as i64);
-    page.push(" OFFSET ").push_bind(filter.offset as i64);
-    let rows: Vec<Row> = page.build_query_as().fetch_all(conn).await?;
-    Ok((
-        rows.into_iter().map(record).collect::<Result<_, _>>()?,
-        total as usize,
-    ))
+    let (total,): (i64,) = count_query::<Postgres>(filter)
+        .build_query_as()
+        .fetch_one(&mut *conn)
+        .await?;
+    let rows: Vec<Row> = page_query::<Postgres>(filter)
+        .build_query_as()
+        .fetch_all(conn)
+        .await?;
+    page(rows, total, record)
 }
 
 pub async fn retire(conn: &mut PgConnection, name: &str) -> Result<bool, StoreError> {

@@ -1,8 +1,9 @@
-//! PostgreSQL twins of [`crate::tokens`].
+//! PostgreSQL queries of [`crate::tokens`].
 
 use sqlx::PgConnection;
 
-use crate::tokens::{role, Role, TokenRecord};
+use crate::records::tokens::{Role, TokenRecord};
+use crate::rows::tokens::{record, role, Row, LIST};
 use crate::StoreError;
 
 pub async fn insert(
@@ -37,21 +38,8 @@ pub async fn role_of(
 }
 
 pub async fn list(conn: &mut PgConnection) -> Result<Vec<TokenRecord>, StoreError> {
-    let rows: Vec<(i64, String, String, String, Option<String>)> =
-        sqlx::query_as("SELECT id, name, role, created_at, revoked_at FROM api_tokens ORDER BY id")
-            .fetch_all(conn)
-            .await?;
-    rows.into_iter()
-        .map(|(id, name, r, created_at, revoked_at)| {
-            Ok(TokenRecord {
-                id,
-                name,
-                role: role(&r)?,
-                created_at,
-                revoked_at,
-            })
-        })
-        .collect()
+    let rows: Vec<Row> = sqlx::query_as(LIST).fetch_all(conn).await?;
+    rows.into_iter().map(record).collect()
 }
 
 pub async fn revoke(conn: &mut PgConnection, id: i64) -> Result<Option<TokenRecord>, StoreError> {
