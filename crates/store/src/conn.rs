@@ -8,7 +8,7 @@ use sqlx::postgres::PgConnection;
 use sqlx::sqlite::SqliteConnection;
 use sqlx::{Postgres, Sqlite, Transaction};
 
-use crate::StoreError;
+use crate::error::StoreError;
 
 /// Which backend a connection belongs to, with the connection.
 pub enum Backend<'a> {

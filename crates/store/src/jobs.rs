@@ -5,7 +5,7 @@
 pub use crate::records::jobs::{JobRecord, JobStatus, NewJob};
 
 use crate::dispatch::dispatch;
-use crate::StoreError;
+use crate::error::StoreError;
 
 dispatch! { jobs;
     /// Inserts a job and returns its id.

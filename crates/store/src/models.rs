@@ -4,7 +4,7 @@
 pub use crate::records::models::{ModelRecord, NewModel};
 
 use crate::dispatch::dispatch;
-use crate::StoreError;
+use crate::error::StoreError;
 
 dispatch! { models;
     /// Inserts a version; a version that exists already (same content) is left as it is.

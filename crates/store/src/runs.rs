@@ -4,7 +4,7 @@
 pub use crate::records::runs::{NewRun, RunRecord, RunStatus};
 
 use crate::dispatch::dispatch;
-use crate::StoreError;
+use crate::error::StoreError;
 
 dispatch! { runs;
     /// Inserts a `running` run and returns its id.

@@ -4,7 +4,7 @@
 pub use crate::records::skills::{NewSkill, SkillFilter, SkillRecord, SkillStatus, WeightsRef};
 
 use crate::dispatch::dispatch;
-use crate::StoreError;
+use crate::error::StoreError;
 
 dispatch! { skills;
     /// Stores a weights blob (once per content) and inserts the skill row.

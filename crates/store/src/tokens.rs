@@ -3,7 +3,7 @@
 pub use crate::records::tokens::{Role, TokenRecord};
 
 use crate::dispatch::dispatch;
-use crate::StoreError;
+use crate::error::StoreError;
 
 dispatch! { tokens;
     /// Stores a token's hash with its role; a hash stored already (a configured token, possibly

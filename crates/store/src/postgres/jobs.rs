@@ -8,7 +8,7 @@ use super::NOW;
 use crate::records::jobs::{JobRecord, JobStatus, NewJob};
 use crate::rows::jobs::{effective, record, select, select_effective, Row};
 use crate::rows::{page, to_json};
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, job: &NewJob<'_>) -> Result<i64, StoreError> {
     let (status, error) = job.initial_state();

@@ -11,7 +11,7 @@ pub(crate) mod tokens;
 
 use sqlx::PgConnection;
 
-use super::StoreError;
+use crate::error::StoreError;
 
 /// The current time as stored (the database's clock, the same text as SQLite's).
 pub(crate) const NOW: &str = "sg_now()";

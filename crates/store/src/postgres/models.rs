@@ -7,7 +7,7 @@ use super::ACTIVATION_CHANNEL;
 use crate::records::models::{ModelRecord, NewModel};
 use crate::rows::models::{record, Row, SELECT};
 use crate::rows::page;
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, model: &NewModel<'_>) -> Result<(), StoreError> {
     sqlx::query(

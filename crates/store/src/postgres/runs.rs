@@ -5,7 +5,7 @@ use sqlx::PgConnection;
 use crate::records::runs::{NewRun, RunRecord};
 use crate::rows::page;
 use crate::rows::runs::{record, Row, SELECT};
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, run: &NewRun<'_>) -> Result<i64, StoreError> {
     let (id,): (i64,) = sqlx::query_as(

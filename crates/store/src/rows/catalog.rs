@@ -5,7 +5,7 @@ use skillgraph_graph::library::{EnvClass, SkillEntry, TaskClass};
 use skillgraph_graph::{Library, Schema};
 
 use crate::rows::json;
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub const SCHEMA: &str = "SELECT body FROM feature_schema WHERE id = 1";
 pub const ENV_CLASSES: &str = "SELECT name, features FROM env_classes ORDER BY id";

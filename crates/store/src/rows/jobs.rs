@@ -3,7 +3,7 @@
 
 use crate::records::jobs::{JobRecord, JobStatus};
 use crate::rows::json;
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub type Row = (
     i64,

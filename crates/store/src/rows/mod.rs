@@ -9,7 +9,7 @@ pub mod runs;
 pub mod skills;
 pub mod tokens;
 
-use crate::StoreError;
+use crate::error::StoreError;
 
 /// Decodes a JSON column of `table`.
 pub fn json<T: serde::de::DeserializeOwned>(

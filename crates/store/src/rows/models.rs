@@ -2,7 +2,7 @@
 
 use crate::records::models::ModelRecord;
 use crate::rows::json;
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub type Row = (String, String, i64, String, Option<i64>, String, bool);
 

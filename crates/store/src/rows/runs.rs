@@ -2,7 +2,7 @@
 
 use crate::records::runs::{RunRecord, RunStatus};
 use crate::rows::json;
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub type Row = (
     i64,

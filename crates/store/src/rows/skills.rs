@@ -5,7 +5,7 @@ use sqlx::{Database, Encode, QueryBuilder, Type};
 
 use crate::records::skills::{SkillFilter, SkillRecord, SkillStatus, WeightsRef};
 use crate::rows::json;
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub type Row = (
     String,

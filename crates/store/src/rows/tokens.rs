@@ -1,7 +1,7 @@
 //! The `api_tokens` columns and their record.
 
 use crate::records::tokens::{Role, TokenRecord};
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub type Row = (i64, String, String, String, Option<String>);
 

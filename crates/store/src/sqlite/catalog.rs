@@ -9,7 +9,7 @@ use crate::rows::catalog::{
     TASK_CLASSES,
 };
 use crate::rows::to_json;
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub async fn schema(conn: &mut SqliteConnection) -> Result<Option<Schema>, StoreError> {
     let row: Option<(String,)> = sqlx::query_as(SCHEMA).fetch_optional(conn).await?;

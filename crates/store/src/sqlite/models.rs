@@ -5,7 +5,7 @@ use sqlx::SqliteConnection;
 use crate::records::models::{ModelRecord, NewModel};
 use crate::rows::models::{record, Row, SELECT};
 use crate::rows::page;
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub async fn insert(conn: &mut SqliteConnection, model: &NewModel<'_>) -> Result<(), StoreError> {
     sqlx::query(

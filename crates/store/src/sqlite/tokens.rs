@@ -4,7 +4,7 @@ use sqlx::SqliteConnection;
 
 use crate::records::tokens::{Role, TokenRecord};
 use crate::rows::tokens::{record, role, Row, LIST};
-use crate::StoreError;
+use crate::error::StoreError;
 
 pub async fn insert(
     conn: &mut SqliteConnection,
