@@ -150,7 +150,7 @@ impl Service {
         if model_rows::count(&mut tx).await? > 0 {
             return Ok(());
         }
-        let library = skillgraph_store::library::snapshot(&mut tx)
+        let library = skillgraph_store::catalog::snapshot(&mut tx)
             .await?
             .ok_or_else(|| ServiceError::Internal("no library".into()))?;
         let model = match GraphModel::load(&path, &library) {
@@ -244,7 +244,7 @@ impl Service {
     /// the stored one is refused; a version already stored is activated again.
     pub async fn add_model(&self, model: GraphModel) -> Result<(), ServiceError> {
         let mut tx = self.store.begin().await?;
-        let library = skillgraph_store::library::snapshot(&mut tx)
+        let library = skillgraph_store::catalog::snapshot(&mut tx)
             .await?
             .ok_or_else(|| ServiceError::Internal("the library was never imported".into()))?;
         if model.meta().library_fingerprint != library.fingerprint() {
