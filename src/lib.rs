@@ -4,6 +4,7 @@
 
 pub use skillgraph_api as api;
 pub use skillgraph_graph as graph;
+pub use skillgraph_lab as lab;
 pub use skillgraph_marl as marl;
 pub use skillgraph_service as service;
 pub use skillgraph_service::config;

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use serde_json::{json, Value};
-use skillgraph::cli::experiment::{episodes_to_threshold, moving_average};
+use skillgraph::lab::refine::{episodes_to_threshold, moving_average};
 use skillgraph::graph::{encoder::EncoderConfig, Library, TrainConfig as GraphTrainConfig};
 use skillgraph::marl::train::{TrainConfig, Trainer};
 use skillgraph::sim::{Family, SimConfig};

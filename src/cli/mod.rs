@@ -14,16 +14,9 @@ pub mod worker;
 
 use clap::{Parser, Subcommand};
 
-/// A problem with what the user typed (bad vector, unknown family, …): exit code 2.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct InputError(pub String);
-
-impl InputError {
-    pub fn new(message: impl Into<String>) -> Self {
-        Self(message.into())
-    }
-}
+/// A problem with what the user typed (bad vector, unknown family, …): exit code 2. The
+/// experiments report theirs with the same type.
+pub use crate::lab::InputError;
 
 #[derive(Debug, Parser)]
 #[command(

@@ -4,9 +4,10 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use skillgraph::cli::rho_succ::{
-    graph_success, load_policies, stage_skills, with_low_level, GraphDecider, MAPPO_LOW_LEVEL_DIR,
+use skillgraph::lab::rho_succ::{
+    load_policies, stage_skills, with_low_level, GraphDecider, MAPPO_LOW_LEVEL_DIR,
 };
+use skillgraph::lab::success::is_success;
 use skillgraph::graph::{DecisionKind, GraphModel, Library};
 use skillgraph::marl::hrl::run_protocol;
 use skillgraph::sim::scenario::{ScenarioConfig, Stage};
@@ -70,34 +71,33 @@ async fn skill_graph_decides_every_interval_with_the_expected_skills() {
 
 #[test]
 fn a_skill_graph_success_needs_exactly_the_expected_set() {
-    let s = |names: &[&str]| -> Vec<(String, f32)> {
-        names.iter().map(|n| (n.to_string(), 0.5)).collect()
-    };
     use DecisionKind::*;
+    let graph_success =
+        |stage, kind, names: &[&str]| is_success(stage, kind, names.iter().copied());
     assert!(graph_success(
         Stage::Flocking,
         Select,
-        &s(&["floc_3_fixed"])
+        &["floc_3_fixed"]
     ));
     assert!(!graph_success(
         Stage::Flocking,
         Refine,
-        &s(&["floc_3_fixed"])
+        &["floc_3_fixed"]
     ));
     assert!(graph_success(
         Stage::Survivors,
         Blend,
-        &s(&["floc_4_fixed", "floc_3_fixed"])
+        &["floc_4_fixed", "floc_3_fixed"]
     ));
     assert!(!graph_success(
         Stage::Survivors,
         Select,
-        &s(&["floc_3_fixed"])
+        &["floc_3_fixed"]
     ));
     assert!(!graph_success(
         Stage::Adversarial,
         Select,
-        &s(&["adve_6_fixed"])
+        &["adve_6_fixed"]
     ));
 }
 

@@ -1,7 +1,8 @@
 //! The paper's three-stage demo (SIM_MARL.md §7.11) against the served paper model: the scenario
 //! asks the service at each stage and acts on its decision with the downloaded actors.
 
-use skillgraph::cli::scenario::{run_scenarios, Options, ServiceClient};
+use skillgraph::lab::scenario::{run_scenarios, Options};
+use skillgraph::lab::service::ServiceClient;
 use skillgraph::sim::scenario::{Stage, StageEnd};
 
 use crate::helpers::spawn_paper_app;

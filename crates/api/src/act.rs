@@ -4,53 +4,14 @@
 use axum::extract::State;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use serde::{Deserialize, Serialize};
 use skillgraph_graph::decision::Member;
-use utoipa::ToSchema;
+use skillgraph_wire::act::{ActRequest, ActResponse};
+use skillgraph_wire::query::MemberView;
 
 use super::extract::{self, Authorized, JsonBody};
 use super::problem::{ApiError, Problem};
-use super::query::{with_version, MemberView, QueryRequest, QueryResponse};
+use super::query::{response, with_version};
 use super::AppState;
-
-/// Which skills act: a query decides, or the caller names them.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct ActDecision {
-    /// The skills and their weights (summing to 1), e.g. a blend decision's `skills`.
-    pub skills: Vec<MemberView>,
-}
-
-/// Body of `POST /v1/act`: `observations` and exactly one of `query` and `decision`.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-#[schema(example = json!({
-    "observations": [[0.1, 0.0, 0.2, -0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                      0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]],
-    "decision": {"skills": [{"skill": "floc_3_fixed", "weight": 1.0}]}
-}))]
-pub struct ActRequest {
-    /// One observation row per agent, each of the skills' observation size (28 for the paper's
-    /// families, laid out as the simulator does).
-    pub observations: Vec<Vec<f64>>,
-    /// Answer this query and act with its decision (for `refine`: the base skill).
-    #[serde(default)]
-    pub query: Option<QueryRequest>,
-    #[serde(default)]
-    pub decision: Option<ActDecision>,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct ActResponse {
-    /// One action row per observation row.
-    pub actions: Vec<Vec<f64>>,
-    /// The skills that acted and their weights.
-    pub skills: Vec<MemberView>,
-    pub obs_dim: usize,
-    pub act_dim: usize,
-    /// The query's answer when the request carried a query.
-    pub query: Option<QueryResponse>,
-}
 
 /// Actions of a selected or blended decision for a batch of observations.
 #[utoipa::path(
@@ -79,14 +40,7 @@ pub async fn act(
             (members, "query", Some(answer))
         }
         (None, Some(decision)) => {
-            let members = decision
-                .skills
-                .into_iter()
-                .map(|m| Member {
-                    skill: m.skill,
-                    weight: m.weight,
-                })
-                .collect();
+            let members = decision.skills.into_iter().map(Member::from).collect();
             (members, "decision.skills", None)
         }
         _ => {
@@ -106,11 +60,11 @@ pub async fn act(
         skills: actions
             .members
             .into_iter()
-            .map(|Member { skill, weight }| MemberView { skill, weight })
+            .map(MemberView::from)
             .collect(),
         obs_dim: actions.obs_dim,
         act_dim: actions.act_dim,
-        query: answer.map(QueryResponse::from),
+        query: answer.map(response),
     };
     Ok(match version {
         Some(v) => with_version(&v, response),

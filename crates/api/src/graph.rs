@@ -28,7 +28,7 @@ pub struct ModelVersionView {
     pub run_id: Option<i64>,
     pub created_at: String,
     /// Training configuration, run statistics, quality and skill names.
-    #[schema(schema_with = super::docs::object)]
+    #[schema(schema_with = skillgraph_wire::docs::object)]
     pub summary: serde_json::Value,
 }
 
@@ -73,14 +73,14 @@ pub struct RunView {
     pub iteration: usize,
     pub iterations: usize,
     /// Mean losses of the last iteration.
-    #[schema(schema_with = super::docs::object_or_null)]
+    #[schema(schema_with = skillgraph_wire::docs::object_or_null)]
     pub losses: Option<serde_json::Value>,
     /// Loss curve: one `{iteration, losses}` point per iteration.
     #[schema(value_type = Vec<Object>)]
     pub curve: serde_json::Value,
     pub library_fingerprint: String,
     pub skills: usize,
-    #[schema(schema_with = super::docs::object)]
+    #[schema(schema_with = skillgraph_wire::docs::object)]
     pub config: serde_json::Value,
     pub model_version: Option<String>,
     pub error: Option<String>,
@@ -181,7 +181,7 @@ pub struct GraphStatusView {
 pub struct TrainRequest {
     /// Overrides of the configured training protocol (any `TrainConfig` fields).
     #[serde(default)]
-    #[schema(schema_with = super::docs::object_or_null)]
+    #[schema(schema_with = skillgraph_wire::docs::object_or_null)]
     pub config: Option<serde_json::Value>,
     /// Train from scratch; by default the run starts warm from the active model when the schema
     /// and the encoder shape are unchanged.

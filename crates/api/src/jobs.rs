@@ -5,217 +5,78 @@ use axum::extract::{Path, Request, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use serde::{Deserialize, Serialize};
-use utoipa::{IntoParams, ToSchema};
 
 use super::extract::{parse_json, Authorized, JsonBody, Operate, QueryParams, Read, Work};
 use super::problem::{ApiError, Problem};
-use super::skills::{read_multipart, SkillView};
+use super::skills::{read_multipart, skill_view};
 use super::{page, AppState};
 use skillgraph_service::jobs::Completion;
 use skillgraph_store::jobs::{JobRecord, JobStatus};
+use skillgraph_wire::jobs::{
+    ClaimRequest, ClaimResponse, CompletionForm, CompletionResponse, CompletionResult,
+    FailRequest, HeartbeatRequest, HeartbeatResponse, JobListParams, JobPage, JobStatusView,
+    JobView,
+};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum JobStatusView {
-    Queued,
-    Running,
-    Succeeded,
-    Failed,
-    Cancelled,
-}
-
-impl From<JobStatus> for JobStatusView {
-    fn from(s: JobStatus) -> Self {
-        match s {
-            JobStatus::Queued => JobStatusView::Queued,
-            JobStatus::Running => JobStatusView::Running,
-            JobStatus::Succeeded => JobStatusView::Succeeded,
-            JobStatus::Failed => JobStatusView::Failed,
-            JobStatus::Cancelled => JobStatusView::Cancelled,
-        }
+/// A stored job state as the wire shows it.
+pub(super) fn job_status(s: JobStatus) -> JobStatusView {
+    match s {
+        JobStatus::Queued => JobStatusView::Queued,
+        JobStatus::Running => JobStatusView::Running,
+        JobStatus::Succeeded => JobStatusView::Succeeded,
+        JobStatus::Failed => JobStatusView::Failed,
+        JobStatus::Cancelled => JobStatusView::Cancelled,
     }
 }
 
-impl From<JobStatusView> for JobStatus {
-    fn from(s: JobStatusView) -> Self {
-        match s {
-            JobStatusView::Queued => JobStatus::Queued,
-            JobStatusView::Running => JobStatus::Running,
-            JobStatusView::Succeeded => JobStatus::Succeeded,
-            JobStatusView::Failed => JobStatus::Failed,
-            JobStatusView::Cancelled => JobStatus::Cancelled,
-        }
+/// A job state filter of the wire as the store's.
+fn stored_status(s: JobStatusView) -> JobStatus {
+    match s {
+        JobStatusView::Queued => JobStatus::Queued,
+        JobStatusView::Running => JobStatus::Running,
+        JobStatusView::Succeeded => JobStatus::Succeeded,
+        JobStatusView::Failed => JobStatus::Failed,
+        JobStatusView::Cancelled => JobStatus::Cancelled,
     }
 }
 
-/// A refine job: fine-tune `base_skill` on the queried environment and task.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct JobView {
-    pub id: i64,
-    pub status: JobStatusView,
-    pub base_skill: String,
-    pub family: String,
-    /// Target environment features in schema order.
-    pub environment: Vec<f64>,
-    /// Target task features in the family's order.
-    pub task: Vec<f64>,
-    /// Episode budget of the fine-tuning.
-    pub episodes: usize,
-    /// Times a worker has claimed it.
-    pub attempts: u32,
-    /// The worker holding the lease.
-    pub lease_owner: Option<String>,
-    pub lease_expires_at: Option<String>,
-    /// The worker's last report: episode, episodes, reward and the reward curve so far.
-    #[schema(schema_with = super::docs::object_or_null)]
-    pub progress: Option<serde_json::Value>,
-    /// The skill the job added.
-    pub result_skill: Option<String>,
-    pub error: Option<String>,
-    pub created_at: String,
-    pub updated_at: String,
-}
-
-impl From<JobRecord> for JobView {
-    fn from(j: JobRecord) -> Self {
-        let JobRecord {
-            id,
-            status,
-            base_skill,
-            family,
-            environment,
-            task,
-            episodes,
-            attempts,
-            lease_owner,
-            lease_token: _,
-            lease_expires_at,
-            progress,
-            result_skill,
-            error,
-            created_at,
-            updated_at,
-        } = j;
-        JobView {
-            id,
-            status: status.into(),
-            base_skill,
-            family,
-            environment,
-            task,
-            episodes,
-            attempts,
-            lease_owner,
-            lease_expires_at,
-            progress,
-            result_skill,
-            error,
-            created_at,
-            updated_at,
-        }
+/// A stored job as the wire shows it (without its lease token).
+pub(super) fn job_view(j: JobRecord) -> JobView {
+    let JobRecord {
+        id,
+        status,
+        base_skill,
+        family,
+        environment,
+        task,
+        episodes,
+        attempts,
+        lease_owner,
+        lease_token: _,
+        lease_expires_at,
+        progress,
+        result_skill,
+        error,
+        created_at,
+        updated_at,
+    } = j;
+    JobView {
+        id,
+        status: job_status(status),
+        base_skill,
+        family,
+        environment,
+        task,
+        episodes,
+        attempts,
+        lease_owner,
+        lease_expires_at,
+        progress,
+        result_skill,
+        error,
+        created_at,
+        updated_at,
     }
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct JobPage {
-    pub items: Vec<JobView>,
-    pub total: usize,
-    pub limit: usize,
-    pub offset: usize,
-}
-
-#[derive(Clone, Debug, Deserialize, IntoParams)]
-#[serde(deny_unknown_fields)]
-#[into_params(parameter_in = Query)]
-pub struct JobListParams {
-    /// Only jobs in this state.
-    #[param(inline)]
-    pub status: Option<JobStatusView>,
-    /// Page size, 1–500 (default 50).
-    pub limit: Option<usize>,
-    pub offset: Option<usize>,
-}
-
-/// Body of `POST /v1/jobs/claim`.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-#[schema(example = json!({"worker": "host-1/worker-0"}))]
-pub struct ClaimRequest {
-    /// A name for the claiming worker (shown as the lease owner).
-    pub worker: String,
-}
-
-/// A job leased to the caller.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct ClaimResponse {
-    pub job: JobView,
-    /// Present it with every heartbeat, completion or failure of this job.
-    pub lease_token: String,
-    /// Send a heartbeat at least this often to keep the lease.
-    pub lease_seconds: f64,
-    /// Where to download the base skill's weights.
-    pub base_weights: String,
-}
-
-/// Body of `POST /v1/jobs/{id}/heartbeat`.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-#[schema(example = json!({"lease_token": "sg_…", "progress": {"episode": 40, "episodes": 450, "reward": -12.5}}))]
-pub struct HeartbeatRequest {
-    pub lease_token: String,
-    /// Anything the worker wants to show (episode, reward, curve so far); a JSON object.
-    #[schema(schema_with = super::docs::object)]
-    pub progress: serde_json::Value,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct HeartbeatResponse {
-    pub job: JobView,
-    /// `false` once the job was cancelled: stop working on it.
-    #[serde(rename = "continue")]
-    pub proceed: bool,
-}
-
-/// Body of `POST /v1/jobs/{id}/fail`.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct FailRequest {
-    pub lease_token: String,
-    /// Why the job could not be finished.
-    pub reason: String,
-}
-
-/// The `result` part of a completion.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct CompletionResult {
-    pub lease_token: String,
-    /// Evaluation metrics of the fine-tuned policy (any JSON object).
-    #[serde(default)]
-    #[schema(schema_with = super::docs::object_or_null)]
-    pub metrics: Option<serde_json::Map<String, serde_json::Value>>,
-}
-
-/// The multipart body of `POST /v1/jobs/{id}/complete`.
-#[derive(ToSchema)]
-pub struct CompletionForm {
-    /// JSON: [`CompletionResult`].
-    #[schema(value_type = String, content_media_type = "application/json")]
-    pub result: String,
-    /// Safetensors skill file (actor and critic) with the base skill's dimensions.
-    #[schema(value_type = String, format = Binary, content_media_type = "application/octet-stream")]
-    pub weights: Vec<u8>,
-    /// Fine-tuning reward curve as CSV.
-    #[schema(value_type = Option<String>)]
-    pub curve: Option<String>,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct CompletionResponse {
-    pub job: JobView,
-    /// The skill the job added to the library.
-    pub skill: SkillView,
 }
 
 fn job_id(id: &str) -> Result<i64, ApiError> {
@@ -245,10 +106,10 @@ pub async fn list(
     let (limit, offset) = page(p.limit, p.offset)?;
     let (items, total) = state
         .service
-        .jobs(p.status.map(Into::into), limit, offset)
+        .jobs(p.status.map(stored_status), limit, offset)
         .await?;
     Ok(Json(JobPage {
-        items: items.into_iter().map(Into::into).collect(),
+        items: items.into_iter().map(job_view).collect(),
         total,
         limit,
         offset,
@@ -270,7 +131,7 @@ pub async fn get(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Json<JobView>, ApiError> {
-    Ok(Json(state.service.job(job_id(&id)?).await?.into()))
+    Ok(Json(job_view(state.service.job(job_id(&id)?).await?)))
 }
 
 /// Cancels a queued or running job; its worker stops at the next heartbeat. Idempotent.
@@ -289,7 +150,7 @@ pub async fn cancel(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Json<JobView>, ApiError> {
-    Ok(Json(state.service.cancel_job(job_id(&id)?).await?.into()))
+    Ok(Json(job_view(state.service.cancel_job(job_id(&id)?).await?)))
 }
 
 /// Worker protocol: leases the oldest queued job (204 when there is none).
@@ -313,7 +174,7 @@ pub async fn claim(
     };
     let base_weights = format!("/v1/skills/{}/weights", lease.job.base_skill);
     Ok(Json(ClaimResponse {
-        job: lease.job.into(),
+        job: job_view(lease.job),
         lease_token: lease.lease_token,
         lease_seconds: state.service.config().jobs.lease_seconds,
         base_weights,
@@ -345,7 +206,7 @@ pub async fn heartbeat(
         .heartbeat(job_id(&id)?, &body.lease_token, body.progress)
         .await?;
     Ok(Json(HeartbeatResponse {
-        job: ack.job.into(),
+        job: job_view(ack.job),
         proceed: ack.proceed,
     }))
 }
@@ -396,8 +257,8 @@ pub async fn complete(
     };
     let (job, skill) = state.service.complete_job(id, completion).await?;
     Ok(Json(CompletionResponse {
-        job: job.into(),
-        skill: skill.into(),
+        job: job_view(job),
+        skill: skill_view(skill),
     }))
 }
 
@@ -424,5 +285,5 @@ pub async fn fail(
         .service
         .fail_job(job_id(&id)?, &body.lease_token, &body.reason)
         .await?;
-    Ok(Json(job.into()))
+    Ok(Json(job_view(job)))
 }

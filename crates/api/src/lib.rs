@@ -3,7 +3,6 @@
 //! generated from the same route list so the two cannot drift.
 
 pub mod act;
-pub mod docs;
 pub mod extract;
 pub mod graph;
 pub mod health;

@@ -147,7 +147,7 @@ impl From<Schema> for SchemaView {
 #[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
 pub struct EnvClassView {
     pub name: String,
-    #[schema(schema_with = super::docs::class_features)]
+    #[schema(schema_with = skillgraph_wire::docs::class_features)]
     pub features: BTreeMap<String, ClassValue>,
 }
 
@@ -155,7 +155,7 @@ pub struct EnvClassView {
 pub struct TaskClassView {
     pub name: String,
     pub family: String,
-    #[schema(schema_with = super::docs::class_features)]
+    #[schema(schema_with = skillgraph_wire::docs::class_features)]
     pub features: BTreeMap<String, ClassValue>,
 }
 

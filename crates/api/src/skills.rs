@@ -16,6 +16,7 @@ use super::problem::{ApiError, Problem};
 use super::{page, AppState};
 use skillgraph_service::library::{EnvRef, SkillUpload, TaskRef};
 use skillgraph_store::skills::{SkillFilter, SkillRecord, SkillStatus};
+use skillgraph_wire::skills::{SkillStatusView, SkillView, WeightsView};
 
 /// A new environment class, created with the skill.
 #[derive(Clone, Debug, Deserialize, ToSchema)]
@@ -24,7 +25,7 @@ pub struct NewEnvClass {
     /// Defaults to the skill's name.
     #[serde(default)]
     pub name: Option<String>,
-    #[schema(schema_with = super::docs::class_features)]
+    #[schema(schema_with = skillgraph_wire::docs::class_features)]
     pub features: BTreeMap<String, ClassValue>,
 }
 
@@ -36,7 +37,7 @@ pub struct NewTaskClass {
     #[serde(default)]
     pub name: Option<String>,
     pub family: String,
-    #[schema(schema_with = super::docs::class_features)]
+    #[schema(schema_with = skillgraph_wire::docs::class_features)]
     pub features: BTreeMap<String, ClassValue>,
 }
 
@@ -75,7 +76,7 @@ pub struct SkillMetadata {
     pub act_dim: usize,
     /// Evaluation metrics of the policy (any JSON object).
     #[serde(default)]
-    #[schema(schema_with = super::docs::object_or_null)]
+    #[schema(schema_with = skillgraph_wire::docs::object_or_null)]
     pub metrics: Option<serde_json::Map<String, serde_json::Value>>,
     #[serde(default)]
     pub provenance: Option<String>,
@@ -96,77 +97,43 @@ pub struct SkillUploadForm {
     pub curve: Option<String>,
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct WeightsView {
-    /// SHA-256 of the safetensors bytes (also the download's ETag).
-    pub sha256: String,
-    pub size: usize,
-}
-
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum SkillStatusView {
-    Active,
-    Retired,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct SkillView {
-    pub name: String,
-    pub environment: String,
-    pub task: String,
-    pub family: String,
-    pub obs_dim: usize,
-    pub act_dim: usize,
-    pub status: SkillStatusView,
-    /// `null` for skills listed without a trained policy.
-    pub weights: Option<WeightsView>,
-    #[schema(schema_with = super::docs::object_or_null)]
-    pub metrics: Option<serde_json::Value>,
-    pub has_curve: bool,
-    pub provenance: Option<String>,
-    pub created_at: String,
-    pub retired_at: Option<String>,
-}
-
-impl From<SkillRecord> for SkillView {
-    fn from(s: SkillRecord) -> Self {
-        let SkillRecord {
-            name,
-            environment,
-            task,
-            family,
-            obs_dim,
-            act_dim,
-            weights,
-            metrics,
-            has_curve,
-            provenance,
-            status,
-            created_at,
-            retired_at,
-        } = s;
-        SkillView {
-            name,
-            environment,
-            task,
-            family,
-            obs_dim,
-            act_dim,
-            status: match status {
-                SkillStatus::Active => SkillStatusView::Active,
-                SkillStatus::Retired => SkillStatusView::Retired,
-            },
-            weights: weights.map(|w| WeightsView {
-                sha256: w.sha256,
-                size: w.size,
-            }),
-            metrics,
-            has_curve,
-            provenance,
-            created_at,
-            retired_at,
-        }
+/// A stored skill as the wire shows it.
+pub(super) fn skill_view(s: SkillRecord) -> SkillView {
+    let SkillRecord {
+        name,
+        environment,
+        task,
+        family,
+        obs_dim,
+        act_dim,
+        weights,
+        metrics,
+        has_curve,
+        provenance,
+        status,
+        created_at,
+        retired_at,
+    } = s;
+    SkillView {
+        name,
+        environment,
+        task,
+        family,
+        obs_dim,
+        act_dim,
+        status: match status {
+            SkillStatus::Active => SkillStatusView::Active,
+            SkillStatus::Retired => SkillStatusView::Retired,
+        },
+        weights: weights.map(|w| WeightsView {
+            sha256: w.sha256,
+            size: w.size,
+        }),
+        metrics,
+        has_curve,
+        provenance,
+        created_at,
+        retired_at,
     }
 }
 
@@ -323,7 +290,7 @@ pub async fn upload(
     };
     let skill = state.service.upload_skill(upload).await?;
     let location = format!("/v1/skills/{}", skill.name);
-    let mut response = (StatusCode::CREATED, Json(SkillView::from(skill))).into_response();
+    let mut response = (StatusCode::CREATED, Json(skill_view(skill))).into_response();
     if let Ok(v) = HeaderValue::from_str(&location) {
         response.headers_mut().insert(header::LOCATION, v);
     }
@@ -362,7 +329,7 @@ pub async fn list(
     };
     let (items, total) = state.service.list_skills(&filter).await?;
     Ok(Json(SkillPage {
-        items: items.into_iter().map(Into::into).collect(),
+        items: items.into_iter().map(skill_view).collect(),
         total,
         limit,
         offset,
@@ -384,7 +351,7 @@ pub async fn get(
     State(state): State<AppState>,
     Path(name): Path<String>,
 ) -> Result<Json<SkillView>, ApiError> {
-    Ok(Json(state.service.skill(&name).await?.into()))
+    Ok(Json(skill_view(state.service.skill(&name).await?)))
 }
 
 /// The skill's safetensors weights.
@@ -453,5 +420,5 @@ pub async fn retire(
     State(state): State<AppState>,
     Path(name): Path<String>,
 ) -> Result<Json<SkillView>, ApiError> {
-    Ok(Json(state.service.retire_skill(&name).await?.into()))
+    Ok(Json(skill_view(state.service.retire_skill(&name).await?)))
 }

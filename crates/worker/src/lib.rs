@@ -9,9 +9,11 @@ use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use reqwest::StatusCode;
-use serde::Deserialize;
 use serde_json::{json, Value};
 use tokio::sync::watch;
+
+use skillgraph_wire::jobs::{ClaimResponse, CompletionResult, FailRequest, HeartbeatRequest};
+use skillgraph_wire::{Client, ClientError};
 
 use skillgraph_marl::refine::{fine_tune, RefineSpec};
 use skillgraph_marl::MarlError;
@@ -56,36 +58,6 @@ impl WorkerOptions {
     }
 }
 
-#[derive(Debug, thiserror::Error)]
-pub enum WorkerError {
-    #[error("cannot reach the service: {0}")]
-    Http(#[from] reqwest::Error),
-    #[error("the service answered {status} to {what}: {body}")]
-    Status {
-        what: String,
-        status: StatusCode,
-        body: String,
-    },
-}
-
-#[derive(Debug, Clone, Deserialize)]
-struct JobInfo {
-    id: i64,
-    base_skill: String,
-    family: String,
-    environment: Vec<f64>,
-    task: Vec<f64>,
-    episodes: usize,
-}
-
-#[derive(Debug, Deserialize)]
-struct Claimed {
-    job: JobInfo,
-    lease_token: String,
-    lease_seconds: f64,
-    base_weights: String,
-}
-
 /// What happened to one claimed job.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum JobOutcome {
@@ -97,144 +69,17 @@ pub enum JobOutcome {
     Abandoned(String),
 }
 
-/// An HTTP client for one service.
-struct Client {
-    http: reqwest::Client,
-    options: WorkerOptions,
-}
-
-impl Client {
-    fn url(&self, path: &str) -> String {
-        format!("{}{path}", self.options.server)
-    }
-
-    fn auth(&self, req: reqwest::RequestBuilder) -> reqwest::RequestBuilder {
-        match &self.options.token {
-            Some(t) => req.bearer_auth(t),
-            None => req,
-        }
-    }
-
-    async fn check(what: &str, r: reqwest::Response) -> Result<reqwest::Response, WorkerError> {
-        if r.status().is_success() {
-            return Ok(r);
-        }
-        Err(WorkerError::Status {
-            what: what.to_string(),
-            status: r.status(),
-            body: r.text().await.unwrap_or_default(),
-        })
-    }
-
-    async fn claim(&self) -> Result<Option<Claimed>, WorkerError> {
-        let r = self
-            .auth(self.http.post(self.url("/v1/jobs/claim")))
-            .json(&json!({ "worker": self.options.name }))
-            .send()
-            .await?;
-        if r.status() == StatusCode::NO_CONTENT {
-            return Ok(None);
-        }
-        Ok(Some(Self::check("claim", r).await?.json().await?))
-    }
-
-    async fn download(&self, path: &str) -> Result<Vec<u8>, WorkerError> {
-        let r = self.auth(self.http.get(self.url(path))).send().await?;
-        Ok(Self::check("the base weights", r)
-            .await?
-            .bytes()
-            .await?
-            .to_vec())
-    }
-
-    /// `Ok(true)`: keep going; `Ok(false)`: the job was cancelled or the lease is gone.
-    async fn heartbeat(
-        &self,
-        job: i64,
-        lease: &str,
-        progress: &Value,
-    ) -> Result<bool, WorkerError> {
-        let r = self
-            .auth(
-                self.http
-                    .post(self.url(&format!("/v1/jobs/{job}/heartbeat"))),
-            )
-            .json(&json!({ "lease_token": lease, "progress": progress }))
-            .send()
-            .await?;
-        if r.status() == StatusCode::CONFLICT || r.status() == StatusCode::NOT_FOUND {
-            return Ok(false);
-        }
-        let body: Value = Self::check("a heartbeat", r).await?.json().await?;
-        Ok(body["continue"].as_bool().unwrap_or(false))
-    }
-
-    async fn complete(
-        &self,
-        job: i64,
-        lease: &str,
-        weights: &[u8],
-        curve: &str,
-        metrics: &Value,
-    ) -> Result<String, WorkerError> {
-        let result = json!({ "lease_token": lease, "metrics": metrics });
-        let form = reqwest::multipart::Form::new()
-            .part(
-                "result",
-                reqwest::multipart::Part::text(result.to_string())
-                    .mime_str("application/json")
-                    .expect("a valid media type"),
-            )
-            .part(
-                "weights",
-                reqwest::multipart::Part::bytes(weights.to_vec())
-                    .file_name("skill.safetensors")
-                    .mime_str("application/octet-stream")
-                    .expect("a valid media type"),
-            )
-            .part(
-                "curve",
-                reqwest::multipart::Part::text(curve.to_string())
-                    .mime_str("text/csv")
-                    .expect("a valid media type"),
-            );
-        let r = self
-            .auth(
-                self.http
-                    .post(self.url(&format!("/v1/jobs/{job}/complete"))),
-            )
-            .multipart(form)
-            .send()
-            .await?;
-        let body: Value = Self::check("the completion", r).await?.json().await?;
-        Ok(body["skill"]["name"]
-            .as_str()
-            .unwrap_or_default()
-            .to_string())
-    }
-
-    async fn fail(&self, job: i64, lease: &str, reason: &str) -> Result<(), WorkerError> {
-        let r = self
-            .auth(self.http.post(self.url(&format!("/v1/jobs/{job}/fail"))))
-            .json(&json!({ "lease_token": lease, "reason": reason }))
-            .send()
-            .await?;
-        Self::check("the failure report", r).await?;
-        Ok(())
-    }
-}
-
 /// Retries a report a few times with a growing pause; a 4xx answer is final.
-async fn with_retries<T, F, Fut>(mut report: F) -> Result<T, WorkerError>
+async fn with_retries<T, F, Fut>(mut report: F) -> Result<T, ClientError>
 where
     F: FnMut() -> Fut,
-    Fut: std::future::Future<Output = Result<T, WorkerError>>,
+    Fut: std::future::Future<Output = Result<T, ClientError>>,
 {
     let mut last = None;
     for attempt in 0..REPORT_ATTEMPTS {
         match report().await {
             Ok(v) => return Ok(v),
-            Err(e @ WorkerError::Status { status, .. }) if status.is_client_error() => {
+            Err(e @ ClientError::Status { status, .. }) if status.is_client_error() => {
                 return Err(e)
             }
             Err(e) => last = Some(e),
@@ -242,6 +87,20 @@ where
         tokio::time::sleep(Duration::from_millis(200 << attempt)).await;
     }
     Err(last.expect("at least one attempt"))
+}
+
+/// Reports `job` as failed with `reason`, retrying.
+async fn report_failure(
+    client: &Client,
+    job: i64,
+    lease: &str,
+    reason: &str,
+) -> Result<(), ClientError> {
+    let body = FailRequest {
+        lease_token: lease.to_string(),
+        reason: reason.to_string(),
+    };
+    with_retries(|| client.fail(job, &body)).await.map(|_| ())
 }
 
 /// Progress shared between the training thread and the heartbeat loop.
@@ -269,24 +128,24 @@ impl Progress {
 /// Runs one claimed job to its end.
 async fn run_job(
     client: &Client,
-    claimed: Claimed,
+    o: &WorkerOptions,
+    claimed: ClaimResponse,
     shutdown: &mut watch::Receiver<bool>,
-) -> Result<JobOutcome, WorkerError> {
-    let Claimed {
+) -> Result<JobOutcome, ClientError> {
+    let ClaimResponse {
         job,
         lease_token: lease,
         lease_seconds,
         base_weights,
     } = claimed;
-    let base = match client.download(&base_weights).await {
+    let base = match client.download("the base weights", &base_weights).await {
         Ok(bytes) => bytes,
         Err(e) => {
             let reason = format!("cannot download the base skill `{}`: {e}", job.base_skill);
-            with_retries(|| client.fail(job.id, &lease, &reason)).await?;
+            report_failure(client, job.id, &lease, &reason).await?;
             return Ok(JobOutcome::Failed(reason));
         }
     };
-    let o = &client.options;
     let spec = RefineSpec {
         episodes: Some(job.episodes),
         n_agents: o.agents,
@@ -327,10 +186,14 @@ async fn run_job(
                 stop.store(true, Ordering::Relaxed);
             }
             _ = tokio::time::sleep(every) => {
-                let body = progress.lock().expect("progress lock").json(job.episodes);
-                match client.heartbeat(job.id, &lease, &body).await {
+                let body = HeartbeatRequest {
+                    lease_token: lease.clone(),
+                    progress: progress.lock().expect("progress lock").json(job.episodes),
+                };
+                match client.heartbeat(job.id, &body).await.map(|ack| ack.proceed) {
                     Ok(true) => {}
-                    Ok(false) => {
+                    // 409 or 404: the lease or the job is gone.
+                    Ok(false) | Err(ClientError::Status { status: StatusCode::CONFLICT | StatusCode::NOT_FOUND, .. }) => {
                         lost = Some("the job was cancelled or its lease was taken over".to_string());
                         stop.store(true, Ordering::Relaxed);
                     }
@@ -345,23 +208,19 @@ async fn run_job(
     match (result, lost) {
         (_, Some(why)) => Ok(JobOutcome::Abandoned(why)),
         (Ok(refined), None) => {
-            let mut metrics = refined.metrics.clone();
-            if let Some(m) = metrics.as_object_mut() {
-                m.insert("worker".into(), json!(client.options.name));
-            }
+            let mut metrics = refined.metrics.as_object().cloned().unwrap_or_default();
+            metrics.insert("worker".into(), json!(o.name));
+            let result = CompletionResult {
+                lease_token: lease.clone(),
+                metrics: Some(metrics),
+            };
             let outcome = with_retries(|| {
-                client.complete(
-                    job.id,
-                    &lease,
-                    &refined.skill_bytes,
-                    &refined.curve_csv,
-                    &metrics,
-                )
+                client.complete(job.id, &result, &refined.skill_bytes, &refined.curve_csv)
             })
             .await;
             match outcome {
-                Ok(skill) => Ok(JobOutcome::Completed(skill)),
-                Err(WorkerError::Status { status, body, .. }) if status == StatusCode::CONFLICT => {
+                Ok(done) => Ok(JobOutcome::Completed(done.skill.name)),
+                Err(ClientError::Status { status, body, .. }) if status == StatusCode::CONFLICT => {
                     Ok(JobOutcome::Abandoned(format!(
                         "the completion was refused: {body}"
                     )))
@@ -371,7 +230,7 @@ async fn run_job(
         }
         (Err(e), None) => {
             let reason = e.to_string();
-            with_retries(|| client.fail(job.id, &lease, &reason)).await?;
+            report_failure(client, job.id, &lease, &reason).await?;
             Ok(JobOutcome::Failed(reason))
         }
     }
@@ -382,22 +241,19 @@ async fn run_job(
 pub async fn run(
     options: WorkerOptions,
     mut shutdown: watch::Receiver<bool>,
-) -> Result<Vec<JobOutcome>, WorkerError> {
-    let client = Client {
-        http: reqwest::Client::new(),
-        options,
-    };
+) -> Result<Vec<JobOutcome>, ClientError> {
+    let client = Client::new(reqwest::Client::new(), &options.server, options.token.clone());
     let mut outcomes = Vec::new();
-    tracing::info!(worker = %client.options.name, server = %client.options.server, "worker started");
+    tracing::info!(worker = %options.name, server = %options.server, "worker started");
     while !*shutdown.borrow() {
-        if client.options.max_jobs.is_some_and(|m| outcomes.len() >= m) {
+        if options.max_jobs.is_some_and(|m| outcomes.len() >= m) {
             break;
         }
-        match client.claim().await {
+        match client.claim(&options.name).await {
             Ok(Some(claimed)) => {
                 let id = claimed.job.id;
                 tracing::info!(job_id = id, base = %claimed.job.base_skill, "working on a refine job");
-                let outcome = run_job(&client, claimed, &mut shutdown).await;
+                let outcome = run_job(&client, &options, claimed, &mut shutdown).await;
                 match &outcome {
                     Ok(o) => tracing::info!(job_id = id, outcome = ?o, "refine job done"),
                     Err(e) => tracing::warn!(job_id = id, error = %e, "refine job not reported"),
@@ -408,10 +264,10 @@ pub async fn run(
                 continue;
             }
             Ok(None) => {}
-            Err(WorkerError::Status { status, body, .. })
+            Err(ClientError::Status { status, body, .. })
                 if status == StatusCode::UNAUTHORIZED || status == StatusCode::FORBIDDEN =>
             {
-                return Err(WorkerError::Status {
+                return Err(ClientError::Status {
                     what: "claim".into(),
                     status,
                     body,
@@ -420,7 +276,7 @@ pub async fn run(
             Err(e) => tracing::warn!(error = %e, "cannot claim a job"),
         }
         tokio::select! {
-            _ = tokio::time::sleep(client.options.poll) => {}
+            _ = tokio::time::sleep(options.poll) => {}
             _ = shutdown.changed() => {}
         }
     }
