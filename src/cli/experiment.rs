@@ -178,7 +178,13 @@ fn refine(args: RefineArgs) -> anyhow::Result<()> {
             }
         }
     };
-    let c = refine::run(&experiment, &base, &base_bytes, bar("refine "), bar("scratch"))?;
+    let c = refine::run(
+        &experiment,
+        &base,
+        &base_bytes,
+        bar("refine "),
+        bar("scratch"),
+    )?;
     bars.clear()?;
 
     let count = |n: Option<usize>| n.map_or("none".to_string(), |n| n.to_string());
@@ -186,7 +192,10 @@ fn refine(args: RefineArgs) -> anyhow::Result<()> {
     println!("scratch: {}", describe(&c.scratch.evaluation));
     println!("threshold {:.6} reward", c.threshold);
     println!("refine_episodes_to_threshold {}", count(c.refine_episodes));
-    println!("scratch_episodes_to_threshold {}", count(c.scratch_episodes));
+    println!(
+        "scratch_episodes_to_threshold {}",
+        count(c.scratch_episodes)
+    );
     println!(
         "ratio {}",
         c.ratio.map_or("none".to_string(), |r| format!("{r:.4}"))

@@ -4,11 +4,11 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use skillgraph::graph::{DecisionKind, GraphModel, Library};
 use skillgraph::lab::rho_succ::{
     load_policies, stage_skills, with_low_level, GraphDecider, MAPPO_LOW_LEVEL_DIR,
 };
 use skillgraph::lab::success::is_success;
-use skillgraph::graph::{DecisionKind, GraphModel, Library};
 use skillgraph::marl::hrl::run_protocol;
 use skillgraph::sim::scenario::{ScenarioConfig, Stage};
 
@@ -74,26 +74,14 @@ fn a_skill_graph_success_needs_exactly_the_expected_set() {
     use DecisionKind::*;
     let graph_success =
         |stage, kind, names: &[&str]| is_success(stage, kind, names.iter().copied());
-    assert!(graph_success(
-        Stage::Flocking,
-        Select,
-        &["floc_3_fixed"]
-    ));
-    assert!(!graph_success(
-        Stage::Flocking,
-        Refine,
-        &["floc_3_fixed"]
-    ));
+    assert!(graph_success(Stage::Flocking, Select, &["floc_3_fixed"]));
+    assert!(!graph_success(Stage::Flocking, Refine, &["floc_3_fixed"]));
     assert!(graph_success(
         Stage::Survivors,
         Blend,
         &["floc_4_fixed", "floc_3_fixed"]
     ));
-    assert!(!graph_success(
-        Stage::Survivors,
-        Select,
-        &["floc_3_fixed"]
-    ));
+    assert!(!graph_success(Stage::Survivors, Select, &["floc_3_fixed"]));
     assert!(!graph_success(
         Stage::Adversarial,
         Select,

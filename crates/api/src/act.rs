@@ -57,11 +57,7 @@ pub async fn act(
     let version = answer.as_ref().map(|a| a.result.model_version.clone());
     let response = ActResponse {
         actions: actions.actions,
-        skills: actions
-            .members
-            .into_iter()
-            .map(MemberView::from)
-            .collect(),
+        skills: actions.members.into_iter().map(MemberView::from).collect(),
         obs_dim: actions.obs_dim,
         act_dim: actions.act_dim,
         query: answer.map(response),

@@ -13,9 +13,8 @@ use super::{page, AppState};
 use skillgraph_service::jobs::Completion;
 use skillgraph_store::jobs::{JobRecord, JobStatus};
 use skillgraph_wire::jobs::{
-    ClaimRequest, ClaimResponse, CompletionForm, CompletionResponse, CompletionResult,
-    FailRequest, HeartbeatRequest, HeartbeatResponse, JobListParams, JobPage, JobStatusView,
-    JobView,
+    ClaimRequest, ClaimResponse, CompletionForm, CompletionResponse, CompletionResult, FailRequest,
+    HeartbeatRequest, HeartbeatResponse, JobListParams, JobPage, JobStatusView, JobView,
 };
 
 /// A stored job state as the wire shows it.
@@ -150,7 +149,9 @@ pub async fn cancel(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> Result<Json<JobView>, ApiError> {
-    Ok(Json(job_view(state.service.cancel_job(job_id(&id)?).await?)))
+    Ok(Json(job_view(
+        state.service.cancel_job(job_id(&id)?).await?,
+    )))
 }
 
 /// Worker protocol: leases the oldest queued job (204 when there is none).

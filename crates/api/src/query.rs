@@ -7,7 +7,9 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Serialize;
 use skillgraph_graph::Query;
-use skillgraph_wire::query::{BatchRequest, BatchResponse, JobRefView, QueryRequest, QueryResponse};
+use skillgraph_wire::query::{
+    BatchRequest, BatchResponse, JobRefView, QueryRequest, QueryResponse,
+};
 
 use super::extract::{self, Authorized, JsonBody};
 use super::jobs::job_status;

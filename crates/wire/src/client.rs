@@ -123,7 +123,10 @@ impl Client {
             worker: worker.to_string(),
         };
         let r = self
-            .send("claim", self.http.post(self.url("/v1/jobs/claim")).json(&body))
+            .send(
+                "claim",
+                self.http.post(self.url("/v1/jobs/claim")).json(&body),
+            )
             .await?;
         if r.status() == StatusCode::NO_CONTENT {
             return Ok(None);

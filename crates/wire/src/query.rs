@@ -259,4 +259,3 @@ pub struct BatchResponse {
     pub model_version: String,
     pub results: Vec<QueryResponse>,
 }
-

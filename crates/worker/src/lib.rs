@@ -242,7 +242,11 @@ pub async fn run(
     options: WorkerOptions,
     mut shutdown: watch::Receiver<bool>,
 ) -> Result<Vec<JobOutcome>, ClientError> {
-    let client = Client::new(reqwest::Client::new(), &options.server, options.token.clone());
+    let client = Client::new(
+        reqwest::Client::new(),
+        &options.server,
+        options.token.clone(),
+    );
     let mut outcomes = Vec::new();
     tracing::info!(worker = %options.name, server = %options.server, "worker started");
     while !*shutdown.borrow() {

@@ -148,7 +148,11 @@ impl Table3 {
                 cells.join(" | ")
             );
         }
-        let cells: Vec<String> = self.graph_noise.iter().map(|(_, r)| pct(stats(r))).collect();
+        let cells: Vec<String> = self
+            .graph_noise
+            .iter()
+            .map(|(_, r)| pct(stats(r)))
+            .collect();
         let _ = writeln!(
             noise_table,
             "| skill graph (query noise) | any | {} |",
@@ -195,7 +199,12 @@ impl Table3 {
                 )?;
             }
         }
-        let decisions: usize = self.graph.values().flatten().map(|r| r.decisions.len()).sum();
+        let decisions: usize = self
+            .graph
+            .values()
+            .flatten()
+            .map(|r| r.decisions.len())
+            .sum();
         writeln!(
             out,
             "decisions_per_run {:.1}",
