@@ -1939,7 +1939,7 @@ components:
           description: '`urn:skillgraph:problem:<slug>`, e.g. `urn:skillgraph:problem:invalid-input`.'
     QueryRequest:
       type: object
-      description: An environment + task query (SPEC §3.5).
+      description: An environment + task query (docs/model.md#decision-rule).
       required:
       - environment
       - family

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context};
 use clap::Args;
 
-/// The paper's first worked query (SPEC §3.5): the body every `/v1/query` request sends.
+/// The paper's first worked query (docs/model.md#decision-rule): the body every `/v1/query` request sends.
 pub(super) const QUERY: &str =
     r#"{"environment": [1, 6], "family": "flocking", "task": [1, 0, 0.4, 3]}"#;
 /// Unmeasured requests per connection count before the timed runs, so connection set-up and

@@ -12,14 +12,14 @@ use crate::marl::train::{
 };
 use crate::sim::SimConfig;
 
-/// Reference per-episode times on this machine class (issue 5: torch, 2 threads, 200 steps + 20
+/// Reference per-episode times on this machine class (measured: torch, 2 threads, 200 steps + 20
 /// updates): flocking 0.30 s, adversarial 0.84 s (hidden 256 × 3).
 const REF_FLOCKING_EPISODE_S: f64 = 0.30;
 const REF_ADVERSARIAL_EPISODE_S: f64 = 0.84;
-/// Reference cost of one update of batch 512 (issue 5): flocking 3.7 ms, adversarial hidden 256 12 ms.
+/// Reference cost of one update of batch 512 (measured): flocking 3.7 ms, adversarial hidden 256 12 ms.
 const REF_FLOCKING_UPDATE_MS: f64 = 3.7;
 const REF_ADVERSARIAL_UPDATE_MS: f64 = 12.0;
-/// Skills per family in the paper library (SPEC §4: 2 environments × 8 tasks).
+/// Skills per family in the paper library (docs/model.md#classes-and-entity-samples: 2 environments × 8 tasks).
 const LIBRARY_SKILLS_PER_FAMILY: f64 = 16.0;
 /// `/proc/self/stat` reports CPU time in USER_HZ ticks, fixed at 100 on Linux.
 const USER_HZ: f64 = 100.0;

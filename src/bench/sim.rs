@@ -106,7 +106,7 @@ pub fn run(args: SimBenchArgs) -> anyhow::Result<()> {
     };
     let adversarial =
         SimConfig::from_features(&[1.0, 6.0], "adversarial", &[1.0, 0.0, 1.0, 3.0, 0.3])?;
-    // The reference's adversarial defaults (SIM_MARL.md §7.2 / §7.8.2): h = 1.6, v_max 0.8,
+    // The reference's adversarial defaults (docs/simulator.md#state-and-constants, #adversarial-attacks-health-rewards): h = 1.6, v_max 0.8,
     // r_perc 5, n_o 2, r_atta 0.4.
     let mut adversarial_ref =
         SimConfig::from_features(&[1.0, 3.2], "adversarial", &[0.8, 0.0, 1.0, 2.0, 0.4])?;

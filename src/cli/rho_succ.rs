@@ -45,7 +45,7 @@ pub struct RhoSuccArgs {
     /// High-level training seeds per dim (each trains its own policy; the std covers them).
     #[arg(long, default_value_t = 2)]
     pub train_seeds: u32,
-    /// High-level training episodes (§8.10: 200).
+    /// High-level training episodes (docs/training.md#mappo: 200).
     #[arg(long)]
     pub episodes: Option<usize>,
     /// Steps between decisions, both schemes.
@@ -60,7 +60,7 @@ pub struct RhoSuccArgs {
     /// Stage 3 length, steps (stages 1 and 2 keep the scenario's limits, 600 / 1500).
     #[arg(long, default_value_t = STAGE_LIMITS[2])]
     pub stage3_steps: u32,
-    /// Add the relative mean velocity to the high-level observation (§8.10 option).
+    /// Add the relative mean velocity to the high-level observation (docs/training.md#mappo option).
     #[arg(long)]
     pub velocity: bool,
     #[command(flatten)]

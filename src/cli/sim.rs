@@ -48,7 +48,7 @@ pub struct ScenarioArgs {
     /// Seed of the first episode (episode k uses seed + k).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Adversarial: the scripted red team's rule, `paper` (default) or `reference` (SIM_MARL §7.9).
+    /// Adversarial: the scripted red team's rule, `paper` (default) or `reference` (docs/simulator.md#the-scripted-red-team).
     #[arg(long, default_value = "paper")]
     pub red: String,
 }
@@ -232,7 +232,7 @@ fn load_actor(path: &str, cfg: &mut SimConfig) -> Result<crate::marl::policy::Po
 }
 
 /// `FILE=WEIGHT,FILE=WEIGHT…` of `--policy blend:…`: the decision's blend `a = Σ w_j μ_j(o)`
-/// (SPEC §3.5), weights as given (positive and finite).
+/// (docs/model.md#decision-rule), weights as given (positive and finite).
 fn parse_blend(
     spec: &str,
     cfg: &mut SimConfig,

@@ -192,7 +192,7 @@ impl ScenarioFlags {
 pub struct TrainArgs {
     #[command(flatten)]
     pub scenario: ScenarioFlags,
-    /// Learning algorithm: `maddpg` (local-MADDPG) or `mappo` (SIM_MARL.md §8.9 MAPPO column:
+    /// Learning algorithm: `maddpg` (local-MADDPG) or `mappo` (docs/training.md#mappo:
     /// default 2000 flocking / 2400 adversarial episodes; docs/hrl.md).
     #[arg(long, default_value = "maddpg", value_parser = ["maddpg", "mappo"])]
     pub algo: String,
@@ -205,7 +205,7 @@ pub struct TrainArgs {
     /// Training seed.
     #[arg(long, default_value_t = PAPER_SEED)]
     pub seed: u64,
-    /// Fine-tune: start from this skill's actor and critic (SIM_MARL.md §8.8).
+    /// Fine-tune: start from this skill's actor and critic (docs/training.md#fine-tuning-refine).
     #[arg(long)]
     pub init: Option<PathBuf>,
     /// Environments stepped in parallel per round (updates scale with them).
@@ -464,7 +464,7 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The MAPPO configuration from the flags on top of the §8.9 MAPPO column.
+/// The MAPPO configuration from the flags on top of the MAPPO column (docs/training.md#mappo).
 pub fn mappo_config(args: &TrainArgs, family: Family) -> Result<MappoConfig, InputError> {
     let mut config = MappoConfig::paper(family);
     config.seed = args.seed;

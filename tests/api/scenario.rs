@@ -1,4 +1,4 @@
-//! The paper's three-stage demo (SIM_MARL.md §7.11) against the served paper model: the scenario
+//! The paper's three-stage demo (docs/scenario.md) against the served paper model: the scenario
 //! asks the service at each stage and acts on its decision with the downloaded actors.
 
 use skillgraph::lab::scenario::{run_scenarios, Options};

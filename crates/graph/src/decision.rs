@@ -1,4 +1,4 @@
-//! The select / blend / refine decision (SPEC §3.5): thresholds α_high / α_low, blend members
+//! The select / blend / refine decision (docs/model.md#decision-rule): thresholds α_high / α_low, blend members
 //! with matching spaces capped at `max_blend`, weights S_j / ΣS, and the span guard.
 
 use serde::{Deserialize, Serialize};

@@ -1,4 +1,4 @@
-//! Environment and task encoders (SPEC §3.1): MLPs from normalised features to the embedding
+//! Environment and task encoders (docs/model.md#encoders): MLPs from normalised features to the embedding
 //! space. Weights are drawn from a seeded RNG; a trainable (candle) and a fast inference form share them.
 
 use candle_core::{Device, Tensor, Var};
@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use skillgraph_nn::Mlp;
-/// Hidden-layer activation (the reference uses tanh; the paper says Leaky-ReLU, SPEC §3.1), the
+/// Hidden-layer activation (the reference uses tanh; the paper says Leaky-ReLU, docs/model.md#encoders), the
 /// layer type and the rational tanh: the project's one MLP definition (`skillgraph-nn`).
 pub use skillgraph_nn::{tanh, Activation, Dense, LEAKY_SLOPE};
 
@@ -33,7 +33,7 @@ pub struct EncoderConfig {
 }
 
 impl Default for EncoderConfig {
-    /// SPEC §4: 3 hidden layers of 256, embedding dimension 96, tanh (ref).
+    /// docs/model.md#classes-and-entity-samples: 3 hidden layers of 256, embedding dimension 96, tanh (ref).
     fn default() -> Self {
         EncoderConfig {
             hidden: vec![256, 256, 256],

@@ -1,4 +1,4 @@
-//! The skill graph of the paper (SPEC §2–§4): feature schema, sample library, TransH model,
+//! The skill graph of the paper (docs/model.md): feature schema, sample library, TransH model,
 //! training and the select / blend / refine query. Knows nothing of HTTP or SQL.
 
 pub mod curve;

@@ -1,10 +1,10 @@
-//! The loss of the skill graph (SPEC §3.4): its weights, the targets of the select and rival
+//! The loss of the skill graph (docs/model.md#loss-and-training): its weights, the targets of the select and rival
 //! hinges, the weights and constants one step needs, and the terms a step reports.
 
 use serde::{Deserialize, Serialize};
 
 /// Loss weights. The default is the reference's 1.5·ranking + 1.5·score + 0.5·(entity terms +
-/// orth) (SPEC §3.4) with the select hinge off; the `calibrated` preset adds the hinge.
+/// orth) (docs/model.md#loss-and-training) with the select hinge off; the `calibrated` preset adds the hinge.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LossWeights {
     pub ranking: f64,
@@ -49,7 +49,7 @@ impl Default for LossWeights {
 /// the samples.
 pub const SELECT_TARGET: f64 = 0.995;
 /// The rival hinge asks a positive's own score to exceed the score of a nearby other class's
-/// skill by this much (docs/decisions.md, "The select hinge").
+/// skill by this much (docs/decisions/006-select-hinge.md).
 pub const RIVAL_MARGIN: f64 = 0.005;
 
 /// The loss weights and constants a step needs.

@@ -1,4 +1,4 @@
-//! The skill library on disk (SPEC §4, docs/library-format.md): a versioned JSON manifest with the
+//! The skill library on disk (docs/model.md#classes-and-entity-samples, docs/library-format.md): a versioned JSON manifest with the
 //! schema, environment and task classes and skills, plus one safetensors file per trained skill.
 
 use std::collections::{BTreeMap, HashSet};

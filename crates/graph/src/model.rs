@@ -1,4 +1,4 @@
-//! The graph model artefact (SPEC §2 "graph model version"): encoder and embedding weights as
+//! The graph model artefact (docs/model.md#query-path): encoder and embedding weights as
 //! safetensors plus metadata (config, seed, bounds, library fingerprint, losses, quality). Immutable.
 
 use std::collections::HashMap;
@@ -34,7 +34,7 @@ const META_KEY: &str = "skillgraph_model";
 /// on the new library does not reach the old fraction either. Measured after the benchmark's
 /// upload (`bench graph`, with an earlier shipped model): the starting model 98.8 %, a cold run on
 /// the new library 98.0 % (744 of 759 points), the warm run 98.0 % (744). One point is also about the spread of cold runs over
-/// seeds (98.3–99.3 %, docs/decisions.md).
+/// seeds (98.3–99.3 %, docs/decisions/README.md).
 pub const WARM_QUALITY_TOLERANCE: f64 = 0.01;
 
 /// How well a model fits its own library: each skill queried at its class centre, and at seeded

@@ -1,4 +1,4 @@
-//! The named loss presets (docs/decisions.md, "Loss presets"): the loss weights and the soft and
+//! The named loss presets (docs/decisions/010-loss-presets.md): the loss weights and the soft and
 //! entity sampling each one fixes in a training protocol, and the `calibrated` preset's weights.
 
 use serde::{Deserialize, Serialize};
@@ -10,18 +10,18 @@ use crate::samples::SoftMargin;
 /// iterations, 64 in-class points per skill): 0 → 72.8 % of in-class points selected, 20 → 95.6 %,
 /// 60 → 98.5 %; from 40 on the blend at d_ref 0.6 turns into a refine after a retrain with an
 /// extreme skill (tests/paper_library.rs), the calibration between classes giving way
-/// (docs/decisions.md, "The select hinge"). With the mirror and twin losses it is 45: they pull
+/// (docs/decisions/006-select-hinge.md). With the mirror and twin losses it is 45: they pull
 /// the scores next to a shared face and in the corners of a class a little below α_high (at 30
 /// with twin 300, 17–38 level misses at seeds 1 and 228), and 45 lifts them back without the
 /// refine at d_ref 0.6.
 pub const CALIBRATED_SELECT_WEIGHT: f64 = 45.0;
-/// Weight of the rival hinge in the `calibrated` preset (docs/decisions.md, "The select hinge").
+/// Weight of the rival hinge in the `calibrated` preset (docs/decisions/006-select-hinge.md).
 pub const CALIBRATED_RIVAL_WEIGHT: f64 = 5.0;
 /// Weight of the mirror loss in the `calibrated` preset. Two skills' task scores differ by a
 /// shallow ramp across the face their classes share (the calibration fits both to ≈ 1 there), so
 /// the ramp's zero, where the answer switches, wandered up to 4 % of a class width off the face;
 /// the mirror loss asks the ramp to be odd about the face. 10 with select 30, and 30 with the twin
-/// loss and select 45; at 100 most points next to a face fall below α_high (docs/decisions.md,
+/// loss and select 45; at 100 most points next to a face fall below α_high (docs/decisions/README.md,
 /// "Mirror pairs across shared faces").
 pub const CALIBRATED_MIRROR_WEIGHT: f64 = 30.0;
 /// Weight of the twin loss in the `calibrated` preset. Two skills of one environment class whose
@@ -29,7 +29,7 @@ pub const CALIBRATED_MIRROR_WEIGHT: f64 = 30.0;
 /// task scores differ within 1 % of a class width of the face, so the env score decided such
 /// points. Measured over five seeds × three sets of 2 048 in-class points (mirror 30, select 45):
 /// 24 misses in all, against 106 without the twin loss and its weights (mirror 10, select 30);
-/// at 10 000 the env scores collapse (docs/decisions.md, "Twin pairs: one env score per
+/// at 10 000 the env scores collapse (docs/decisions/README.md, "Twin pairs: one env score per
 /// environment class").
 pub const CALIBRATED_TWIN_WEIGHT: f64 = 300.0;
 /// Share of entity samples drawn next to a class face in the `calibrated` preset: all of them
@@ -50,7 +50,7 @@ pub struct LossSettings {
     pub edge_sample_fraction: f64,
 }
 
-/// Named loss and soft-sampling settings (docs/decisions.md, "Loss presets").
+/// Named loss and soft-sampling settings (docs/decisions/010-loss-presets.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LossPreset {

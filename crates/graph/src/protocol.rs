@@ -1,4 +1,4 @@
-//! The training protocol (SPEC §3.4): everything that defines a training run and is stored with
+//! The training protocol (docs/model.md#loss-and-training): everything that defines a training run and is stored with
 //! the model it produced: samples, encoder shape, iterations, the learning-rate schedule, the
 //! loss and its sampling, the stop rule, and the protocol of a warm start.
 
@@ -14,18 +14,18 @@ use crate::presets::{
 use crate::samples::{SoftMargin, DEFAULT_SAMPLE_COUNT};
 
 /// Iterations of a cold run (× 10 steps of batch 256). The reference runs 500 at 3e-4; at
-/// [`DEFAULT_LEARNING_RATE`] with the cosine decay 200 reach the same quality (docs/decisions.md).
+/// [`DEFAULT_LEARNING_RATE`] with the cosine decay 200 reach the same quality (docs/decisions/README.md).
 pub const DEFAULT_ITERATIONS: usize = 200;
 /// Initial AdamW learning rate (the reference: 3e-4, constant).
 pub const DEFAULT_LEARNING_RATE: f64 = 1e-3;
 /// The cosine decay ends at this fraction of the initial rate. With the face samples and the
 /// rival hinge, 0.02 selected 98.3–99.3 % of in-class points over five seeds, against 97.3–98.7 %
-/// at 0.1, the earlier default (docs/decisions.md, "The select hinge").
+/// at 0.1, the earlier default (docs/decisions/006-select-hinge.md).
 pub const DEFAULT_FINAL_LR_FRACTION: f64 = 0.02;
 /// The encoders' first layers learn at this multiple of the learning rate. Adam moves a weight
 /// by about the learning rate per step, so over a 2 000-step run a first-layer weight changes by
 /// ~2 at 1e-3: too little for a score that turns from one skill to the next within a few percent
-/// of a class width (docs/decisions.md, "The select hinge").
+/// of a class width (docs/decisions/006-select-hinge.md).
 pub const DEFAULT_FIRST_LAYER_LR_SCALE: f64 = 20.0;
 
 fn one() -> f64 {
@@ -67,7 +67,7 @@ pub const WARM_NEW_SKILL_ITERATIONS: usize = 20;
 /// above the starting model's fraction within 9 iterations. (Those runs shared one Adam step
 /// count across parameters, which made the encoders' first joint steps 1.4–2.8 times the rate;
 /// with per-parameter counts the first iteration falls from 698 to 661 of 736 old-skill points
-/// and the bar is met after 4 joint iterations, docs/decisions.md.)
+/// and the bar is met after 4 joint iterations, docs/decisions/README.md.)
 pub const WARM_LEARNING_RATE_FRACTION: f64 = 0.01;
 
 /// Score margin above α_high that every in-class point needs before training may stop early.
@@ -102,7 +102,7 @@ pub struct TrainProtocol {
     /// ε of the orthogonality term ReLU((ŵ·d/‖d‖)² − ε²) (ref: 1e-4).
     pub orth_epsilon: f64,
     /// Fraction of soft samples drawn as virtual points between and around the classes instead of
-    /// other classes' samples (project choice, docs/decisions.md; 0 = the reference).
+    /// other classes' samples (project choice, docs/decisions/README.md; 0 = the reference).
     pub virtual_soft_fraction: f64,
     /// Margin of real soft samples: per sample pair (reference) or to the skill's class.
     pub soft_margin: SoftMargin,
@@ -111,11 +111,11 @@ pub struct TrainProtocol {
     pub resample_every_iteration: bool,
     /// Share of the virtual task soft samples drawn next to the positive's own sample (within
     /// `samples::LOCAL_SPAN`, so near its class edges) rather than anywhere. Default 0: more
-    /// in-class points selected, but a narrower blend region between classes (docs/decisions.md,
+    /// in-class points selected, but a narrower blend region between classes (docs/decisions/README.md,
     /// "The select hinge").
     pub local_virtual_fraction: f64,
     /// Smallest margin δ of a virtual point inside another class of the family (not in the
-    /// skill's own); 0, the default: δ as measured (docs/decisions.md, "The select hinge").
+    /// skill's own); 0, the default: δ as measured (docs/decisions/006-select-hinge.md).
     /// Models stored before it existed were trained without it: missing reads as 0.
     #[serde(default)]
     pub neighbour_margin: f64,

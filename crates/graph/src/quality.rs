@@ -33,7 +33,7 @@ pub struct InClassPoint {
 /// A point within this fraction of its own class's width of another class of its family lies next
 /// to a face the two share: there the two skills' scores differ by less than 0.001, and the
 /// half-precision rounding alone moves the switch by about 0.1 % of a class width
-/// (docs/decisions.md, "Twin pairs: one env score per environment class"). Every in-class point
+/// (docs/decisions/008-twin-pairs.md). Every in-class point
 /// measured that went to the neighbour lay this close; the switch itself can lie farther off at a
 /// few places on a face ([`FACE_SWITCH_BOUND`]).
 pub const SHARED_FACE_BAND: f64 = 0.01;
@@ -186,7 +186,7 @@ pub const SWITCH_SEARCH: f64 = 0.05;
 /// Where two skills' classes share a face, the answer turns from one to the other within this
 /// fraction of a class width of it ([`face_switches`]). Measured on the paper library's 12 faces
 /// (64 points each): the largest offset is 0.85 % with the shipped model and 0.85–2.05 % over six
-/// training seeds, the median 0.16–0.32 % (docs/decisions.md, "Where the answer switches at a
+/// training seeds, the median 0.16–0.32 % (docs/decisions/README.md, "Where the answer switches at a
 /// shared face").
 pub const FACE_SWITCH_BOUND: f64 = 0.025;
 

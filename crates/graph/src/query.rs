@@ -1,4 +1,4 @@
-//! Utilisation (SPEC §3.5): parse and normalise a query, encode it, score every skill
+//! Utilisation (docs/model.md#decision-rule): parse and normalise a query, encode it, score every skill
 //! (S_e, S_t, S = S_e·S_t), rank best first and decide. Batches encode all queries at once.
 
 use std::cell::Cell;

@@ -1,4 +1,4 @@
-//! The feature schema (SPEC §2): environment features, task families with ordered features,
+//! The feature schema (docs/model.md#feature-schema): environment features, task families with ordered features,
 //! per-feature domain, normalisation range, tolerance and margin weight, categorical encodings.
 //! Families are data, not code.
 
@@ -23,12 +23,12 @@ pub struct Feature {
     #[serde(default, skip_serializing_if = "is_false")]
     pub max_exclusive: bool,
     /// The range mapped onto [0, 1] for the encoders and the soft-sample margins (default: the
-    /// domain). Declared, not fitted to the library, so no skill can stretch it (docs/decisions.md).
+    /// domain). Declared, not fitted to the library, so no skill can stretch it (docs/decisions/README.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub norm: Option<[f64; 2]>,
     /// Half-width given to a bare class value when sampling, and slack of the blend span guard.
     pub tolerance: f64,
-    /// Weight k_j of this feature in the soft-sample margin δ (SPEC §3.3).
+    /// Weight k_j of this feature in the soft-sample margin δ (docs/model.md#samples).
     pub margin_weight: f64,
     /// Categorical features: label → numeric code (paper: `fixed` = 1, `periodic` = 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -186,12 +186,12 @@ pub struct Family {
 pub struct Schema {
     pub environment: Vec<Feature>,
     pub families: Vec<Family>,
-    /// Margin weight of a family mismatch between two task samples (ref: 15, SPEC §3.3).
+    /// Margin weight of a family mismatch between two task samples (ref: 15, docs/model.md#samples).
     pub family_margin_weight: f64,
 }
 
 /// Where each family's features sit in the task encoder input: family one-hot ⊕ the union of
-/// all families' features by name (absent ones 0), SPEC §3.1.
+/// all families' features by name (absent ones 0), docs/model.md#encoders.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TaskLayout {
     /// Union of feature names, in order of first appearance over the families.
@@ -416,7 +416,7 @@ impl FeatureInput {
     }
 }
 
-/// Per-feature normalisation bounds: `min` maps to 0 and `max` to 1 (SPEC §3.1). They come from
+/// Per-feature normalisation bounds: `min` maps to 0 and `max` to 1 (docs/model.md#encoders). They come from
 /// the schema (each feature's `norm`, else its domain), never from the library's samples.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Bounds {

@@ -1,4 +1,4 @@
-//! Screening of large libraries (SPEC §9: a query usable at 100 000 skills). Scoring every skill
+//! Screening of large libraries (docs/performance.md: a query usable at 100 000 skills). Scoring every skill
 //! in full precision reads the relation index's `ŵ` and `c` rows, 4 · dim · 4 bytes per skill
 //! (154 MB at 100 000 skills), and the pass is bound by memory bandwidth. A [`Screen`] keeps the
 //! same rows a second time in half precision (half the bytes) and gives each skill's score an

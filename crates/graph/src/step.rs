@@ -1,4 +1,4 @@
-//! The training step by hand (SPEC §3.4): encoder forward and backward with the shared matrix
+//! The training step by hand (docs/model.md#loss-and-training): encoder forward and backward with the shared matrix
 //! products, the TransH score of every row and its gradient, the loss terms — on flat parameter
 //! and gradient buffers that are reused from step to step, so a step allocates nothing
 //! large. The env and task encoders run on two threads. `tests/gradients.rs` checks every gradient

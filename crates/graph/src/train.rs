@@ -1,4 +1,4 @@
-//! Training the skill graph (SPEC §3.4): seeded batches, per-step encoding of distinct samples,
+//! Training the skill graph (docs/model.md#loss-and-training): seeded batches, per-step encoding of distinct samples,
 //! the hand-written step of [`crate::step`] with AdamW, a quality stop rule, and warm starts from
 //! an active model.
 

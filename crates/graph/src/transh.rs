@@ -1,4 +1,4 @@
-//! TransH score (SPEC §3.2): project head and tail onto the relation's hyperplane, translate by
+//! TransH score (docs/model.md#transh-score): project head and tail onto the relation's hyperplane, translate by
 //! `d`, and map the distance to (0, 1]. Also the reference initialisation of the embedding tables.
 
 use candle_core::Tensor;
@@ -6,7 +6,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-/// Score sharpness λ in S = exp(−λ‖·‖) (SPEC §3.2, paper §V-B: λ = 3).
+/// Score sharpness λ in S = exp(−λ‖·‖) (docs/model.md#transh-score, paper §V-B: λ = 3).
 pub const LAMBDA: f32 = 3.0;
 /// Relative Gaussian noise on row norms and on the orthogonalised translations at initialisation (ref: 20 %).
 pub const INIT_NOISE: f64 = 0.2;
@@ -99,7 +99,7 @@ fn orthogonalise(d: &mut [Vec<f64>], w: &[Vec<f64>], rng: &mut ChaCha8Rng) {
 }
 
 impl Tables {
-    /// The reference initialisation (SPEC §3.1): normal rows scaled to unit-ish norm; each `d`
+    /// The reference initialisation (docs/model.md#encoders): normal rows scaled to unit-ish norm; each `d`
     /// orthogonal to its `w` up to noise.
     pub fn init(n_skills: usize, dim: usize, rng: &mut ChaCha8Rng) -> Tables {
         let mut skills = normal_rows(n_skills, dim, rng);

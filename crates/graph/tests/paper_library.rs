@@ -55,7 +55,7 @@ fn losses_decrease_during_training() {
 /// 2 042 before the twin pairs, 2 030 before the mirror pairs. A point may miss only by going to
 /// the neighbour across a face its class shares, within 1 % of a class width of that face
 /// (`SHARED_FACE_BAND`, where the two skills' scores differ by a few 1e-4; over six training
-/// seeds and three point sets every miss lay there, docs/decisions.md, "Twin pairs: one env score per environment
+/// seeds and three point sets every miss lay there, docs/decisions/README.md, "Twin pairs: one env score per environment
 /// class"); a point next to a class edge scoring its own skill first just under α_high (none
 /// measured since the twin pairs) is allowed too. The bars pin that level (2 044–2 047 over six
 /// training seeds here; the bar leaves room for another CPU's rounding of the same training).

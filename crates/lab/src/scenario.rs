@@ -1,6 +1,6 @@
-//! The paper's three-stage demonstration (SIM_MARL.md §7.11) against a running service: each
+//! The paper's three-stage demonstration (docs/scenario.md) against a running service: each
 //! stage asks `/v1/query`, acts on the decision with the downloaded actors (a blend acts with
-//! `a = Σ w_j a_j`) and counts ρ_succ (§8.10). How it is built: docs/scenario.md.
+//! `a = Σ w_j a_j`) and counts ρ_succ (docs/training.md#mappo). How it is built: docs/scenario.md.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

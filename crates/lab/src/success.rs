@@ -1,11 +1,11 @@
-//! When a decision succeeds (ρ_succ, SIM_MARL.md §8.10 and the paper's §V-C): it selects or blends
+//! When a decision succeeds (ρ_succ, docs/training.md#mappo and the paper's §V-C): it selects or blends
 //! exactly the stage's expected skills; a refine never does. The scenario against the service and
 //! both schemes of Table III count with this one rule.
 
 use skillgraph_graph::DecisionKind;
 use skillgraph_sim::scenario::Stage;
 
-/// The skills the paper's skill graph uses per stage (§7.11): select `floc_3_fixed`, select
+/// The skills the paper's skill graph uses per stage (docs/scenario.md): select `floc_3_fixed`, select
 /// `adve_2_fixed`, blend `floc_4_fixed` + `floc_3_fixed`.
 pub const EXPECTED: [&[&str]; 3] = [
     &["floc_3_fixed"],

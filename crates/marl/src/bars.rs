@@ -1,4 +1,4 @@
-//! The evaluation bars a shipped skill must pass (issue 5 item 4, docs/library.md): flocking
+//! The evaluation bars a shipped skill must pass (docs/library.md): flocking
 //! distance error and order over the last 100 steps, adversarial red survivors and win rate.
 
 use serde::{Deserialize, Serialize};

@@ -1,10 +1,10 @@
 //! Replay buffer of per-agent transitions (o, a, r, o′, d) as preallocated struct-of-arrays
-//! ring (SIM_MARL.md §8.4): oldest rows overwritten, uniform sampling over filled rows.
+//! ring (docs/training.md#local-maddpg): oldest rows overwritten, uniform sampling over filled rows.
 
 use rand::seq::index;
 use rand_chacha::ChaCha8Rng;
 
-/// Paper buffer size for both families (SIM_MARL.md §8.4, §8.9).
+/// Paper buffer size for both families (docs/training.md#local-maddpg).
 pub const PAPER_CAPACITY: usize = 500_000;
 
 /// One sampled minibatch, row-major like the buffer.

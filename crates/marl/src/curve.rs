@@ -1,4 +1,4 @@
-//! The training curve stored with a skill (SIM_MARL.md §8.7, SPEC §2): one row per round of the
+//! The training curve stored with a skill (docs/training.md#evaluation, docs/model.md#feature-schema): one row per round of the
 //! logged quantities, written as CSV and drawn as a reward-per-episode PNG.
 
 use std::fmt::Write as _;

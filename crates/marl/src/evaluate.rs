@@ -1,4 +1,4 @@
-//! Deterministic evaluation of a skill (SIM_MARL.md §8.7): seeded episodes without noise and the
+//! Deterministic evaluation of a skill (docs/training.md#evaluation): seeded episodes without noise and the
 //! metrics the library bars use — flocking distance and order, adversarial win rate and survivors.
 
 use std::path::Path;
@@ -12,13 +12,13 @@ use crate::mlp::Mlp;
 use crate::rollout::GroupActor;
 use crate::MarlError;
 
-/// Evaluation episodes (SIM_MARL.md §8.7 Default: 20, seeds 200…219).
+/// Evaluation episodes (docs/training.md#evaluation Default: 20, seeds 200…219).
 pub const EVAL_EPISODES: usize = 20;
-/// Seed of the first evaluation episode (§8.7, ref "seed 200 + test id").
+/// Seed of the first evaluation episode (docs/training.md#evaluation, ref "seed 200 + test id").
 pub const EVAL_FIRST_SEED: u64 = 200;
-/// Flocking evaluation episode length (§8.7, ref `eval/`: one 500-step episode).
+/// Flocking evaluation episode length (docs/training.md#evaluation, ref `eval/`: one 500-step episode).
 pub const FLOCKING_EVAL_STEPS: u32 = 500;
-/// Flocking metrics are averaged over this many final steps (issue 5 bars: the last 100).
+/// Flocking metrics are averaged over this many final steps (the library bars, docs/library.md: the last 100).
 pub const FLOCKING_EVAL_WINDOW: u32 = 100;
 /// The adversarial evaluation episode: until a team is eliminated or this many steps (long
 /// enough for a fight to end; training episodes stay 200 steps). Used by evaluation, probes,
@@ -93,7 +93,7 @@ pub struct FlockingEval {
     pub distance_error_ratio: MeanStd,
     /// Mean cosine between neighbours' velocities.
     pub order: MeanStd,
-    /// Fraction of neighbours with |d − d_ref| < 0.05 (§8.7 distance metric).
+    /// Fraction of neighbours with |d − d_ref| < 0.05 (docs/training.md#evaluation distance metric).
     pub distance_metric: MeanStd,
     /// Mean per-step reward of the group.
     pub reward: MeanStd,

@@ -1,4 +1,4 @@
-//! Exploration noise of SIM_MARL.md §8.5: with probability ε the whole group acts uniformly at
+//! Exploration noise of docs/training.md#local-maddpg: with probability ε the whole group acts uniformly at
 //! random this step, otherwise μ(o) plus i.i.d. Gaussian noise σ, clipped to [−1, 1].
 
 use rand::Rng;
@@ -6,14 +6,14 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-/// Group-wide random-action probability ε (paper "explr rate", SIM_MARL.md §8.5, §8.9).
+/// Group-wide random-action probability ε (paper "explr rate", docs/training.md#local-maddpg).
 pub const PAPER_EPS: f64 = 0.1;
-/// Gaussian action-noise scale σ (paper "noise", SIM_MARL.md §8.5, §8.9).
+/// Gaussian action-noise scale σ (paper "noise", docs/training.md#local-maddpg).
 pub const PAPER_SIGMA: f64 = 0.8;
 
-/// Exploration settings of one learning group. No decay by default (§8.5); with `final_eps` /
+/// Exploration settings of one learning group. No decay by default (docs/training.md#local-maddpg); with `final_eps` /
 /// `final_sigma` the values move linearly to those by the end of training (the ref's
-/// commented-out linear decay, configurable per §8.5).
+/// commented-out linear decay, configurable per docs/training.md#local-maddpg).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Exploration {
     pub eps: f64,

@@ -1,4 +1,4 @@
-//! The HRL-MAPPO baseline's high level (SIM_MARL.md §8.10) and the decision protocol it shares
+//! The HRL-MAPPO baseline's high level (docs/training.md#mappo) and the decision protocol it shares
 //! with the skill graph (docs/hrl.md).
 //!
 //! **Protocol.** A scenario run (the three-stage demo, [`Scenario`]) is stepped to its end; every
@@ -134,7 +134,7 @@ pub fn obs_dim(velocity: bool) -> usize {
     }
 }
 
-/// §8.10 reward: −1 when the chosen skill differs from the stage's expected one, else 0.
+/// docs/training.md#mappo reward: −1 when the chosen skill differs from the stage's expected one, else 0.
 pub fn reward(chosen: usize, expected: usize) -> f32 {
     if chosen == expected {
         0.0

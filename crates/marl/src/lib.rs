@@ -1,4 +1,4 @@
-//! local-MADDPG (SIM_MARL.md §8): actor and local critic per homogeneous group, replay
+//! local-MADDPG (docs/training.md): actor and local critic per homogeneous group, replay
 //! buffer, training, evaluation and fine-tuning of swarm skills.
 
 pub mod backprop;

@@ -1,4 +1,4 @@
-//! local-MADDPG for one homogeneous learning group (SIM_MARL.md §8.1, §8.3): actor μ(o_i), local
+//! local-MADDPG for one homogeneous learning group (docs/training.md#local-maddpg): actor μ(o_i), local
 //! critic Q(o_i, a_i), their targets and optimisers, and one update on a sampled minibatch.
 
 use candle_core::Tensor;
@@ -12,33 +12,33 @@ use crate::mlp::{Mlp, MlpSpec, NetShape, OutputActivation, Workspace};
 use crate::network::{matrix, scalar, with_ones, Network};
 use crate::MarlError;
 
-/// Discount γ (paper table, SIM_MARL.md §8.9; the reference's 0.95 is not used).
+/// Discount γ (paper table, docs/training.md#local-maddpg; the reference's 0.95 is not used).
 pub const PAPER_GAMMA: f64 = 0.99;
-/// Soft target update rate τ (SIM_MARL.md §8.3, §8.9).
+/// Soft target update rate τ (docs/training.md#local-maddpg).
 pub const PAPER_TAU: f64 = 0.01;
-/// Actor learning rate (SIM_MARL.md §8.9).
+/// Actor learning rate (docs/training.md#local-maddpg).
 pub const PAPER_LR_ACTOR: f64 = 1e-4;
-/// Critic learning rate (SIM_MARL.md §8.9).
+/// Critic learning rate (docs/training.md#local-maddpg).
 pub const PAPER_LR_CRITIC: f64 = 1e-3;
-/// Minibatch size (SIM_MARL.md §8.9).
+/// Minibatch size (docs/training.md#local-maddpg).
 pub const PAPER_BATCH: usize = 512;
-/// Flocking networks: 64 × 3 hidden layers (SIM_MARL.md §8.2, §8.9).
+/// Flocking networks: 64 × 3 hidden layers (docs/training.md#local-maddpg).
 pub const FLOCKING_NET: NetShape = NetShape {
     hidden: 64,
     layers: 3,
 };
-/// Adversarial networks per the paper table: 128 × 2 (SIM_MARL.md §8.2, §8.9).
+/// Adversarial networks per the paper table: 128 × 2 (docs/training.md#local-maddpg).
 pub const ADVERSARIAL_NET: NetShape = NetShape {
     hidden: 128,
     layers: 2,
 };
-/// Adversarial networks of the reference code: 256 × 3 (SIM_MARL.md §8.9).
+/// Adversarial networks of the reference code: 256 × 3 (docs/training.md#local-maddpg).
 pub const REFERENCE_ADVERSARIAL_NET: NetShape = NetShape {
     hidden: 256,
     layers: 3,
 };
 
-/// Learner hyper-parameters (defaults: the paper table, SIM_MARL.md §8.9).
+/// Learner hyper-parameters (defaults: the paper table, docs/training.md#local-maddpg).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MaddpgConfig {
     pub actor: NetShape,
@@ -119,7 +119,7 @@ pub struct LearnerState {
 }
 
 impl LearnerState {
-    /// Fresh networks (PyTorch init from `rng`), hard-copied targets, zero Adam moments (§8.2).
+    /// Fresh networks (PyTorch init from `rng`), hard-copied targets, zero Adam moments (docs/training.md#local-maddpg).
     pub fn init(
         obs_dim: usize,
         act_dim: usize,
@@ -131,7 +131,7 @@ impl LearnerState {
         Self::from_networks(actor, critic, config)
     }
 
-    /// Starts from given networks: targets are copies, optimisers fresh (fine-tuning, §8.8).
+    /// Starts from given networks: targets are copies, optimisers fresh (fine-tuning, docs/training.md#fine-tuning-refine).
     pub fn from_networks(actor: Mlp, critic: Mlp, config: &MaddpgConfig) -> Self {
         let lens = |net: &Mlp| net.tensors().map(<[f32]>::len).collect::<Vec<_>>();
         let actor_opt = Adam::new(lens(&actor), config.lr_actor as f32);
@@ -228,7 +228,7 @@ impl LocalMaddpg {
         self.state.actor.output_dim()
     }
 
-    /// y = r + γ·Q′(o′, μ′(o′))·(1 − d), computed without any gradient (§8.3).
+    /// y = r + γ·Q′(o′, μ′(o′))·(1 − d), computed without any gradient (docs/training.md#local-maddpg).
     pub fn td_targets(&mut self, batch: &Batch) -> Vec<f32> {
         let (n, od, ad) = (batch.size, self.obs_dim(), self.act_dim());
         self.next_act.resize(n * ad, 0.0);
@@ -347,7 +347,7 @@ impl LocalMaddpg {
         loss
     }
 
-    /// One Adam step on L_μ = −mean Q(o, μ(o)) through the just-updated critic (§8.3).
+    /// One Adam step on L_μ = −mean Q(o, μ(o)) through the just-updated critic (docs/training.md#local-maddpg).
     pub fn actor_step(&mut self, batch: &Batch) -> Result<f32, MarlError> {
         if self.config.gradient_engine == GradientEngine::Manual {
             return Ok(self.actor_step_manual(batch));
@@ -415,7 +415,7 @@ impl LocalMaddpg {
             .soft_update_from(&self.state.critic, tau);
     }
 
-    /// One update iteration: critic step, actor step, soft update (§8.3 cadence).
+    /// One update iteration: critic step, actor step, soft update (docs/training.md#local-maddpg cadence).
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, MarlError> {
         let critic_loss = self.critic_step(batch)?;
         let actor_loss = self.actor_step(batch)?;
@@ -426,7 +426,7 @@ impl LocalMaddpg {
         })
     }
 
-    /// Critic warm-up iteration for an actor-only base skill (§8.8): critic step, soft update.
+    /// Critic warm-up iteration for an actor-only base skill (docs/training.md#fine-tuning-refine): critic step, soft update.
     pub fn update_critic_only(&mut self, batch: &Batch) -> Result<UpdateStats, MarlError> {
         let critic_loss = self.critic_step(batch)?;
         self.soft_update_targets();

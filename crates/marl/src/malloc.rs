@@ -5,7 +5,7 @@
 //! `skillgraph` binary applies it at start-up for its training, evaluation and worker commands,
 //! and `serve` only when its configuration says so (`tune_allocator`, off by default: the server
 //! is long-running and the thresholds keep freed memory). The measurement behind the decision is
-//! in `docs/decisions.md`.
+//! in docs/decisions/README.md.
 
 use std::sync::Once;
 

@@ -1,4 +1,4 @@
-//! The multi-layer perceptron of SIM_MARL.md §8.2 as plain f32 weights: PyTorch-default init,
+//! The multi-layer perceptron of docs/training.md#local-maddpg as plain f32 weights: PyTorch-default init,
 //! soft update, and the batched forward pass (the shared `skillgraph-nn` network) used for
 //! rollouts, targets and serving.
 
@@ -7,10 +7,10 @@ use serde::{Deserialize, Serialize};
 use skillgraph_nn::{Activation, Mlp as NnMlp};
 
 /// The layer type and the buffers of a forward pass, and the negative slope of the hidden
-/// Leaky-ReLU (SIM_MARL.md §8.2, ref `MLPNetwork`): shared with the graph's encoders.
+/// Leaky-ReLU (docs/training.md#local-maddpg, ref `MLPNetwork`): shared with the graph's encoders.
 pub use skillgraph_nn::{Dense, Workspace, LEAKY_SLOPE};
 
-/// What follows the last linear layer: tanh for the actor μ, nothing for the critic Q (§8.2).
+/// What follows the last linear layer: tanh for the actor μ, nothing for the critic Q (docs/training.md#local-maddpg).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum OutputActivation {
@@ -18,7 +18,7 @@ pub enum OutputActivation {
     Linear,
 }
 
-/// Hidden width and number of hidden layers of one network (paper table §8.9).
+/// Hidden width and number of hidden layers of one network (paper table docs/training.md#local-maddpg).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NetShape {
     pub hidden: usize,
@@ -119,7 +119,7 @@ impl Mlp {
         self.net.tensors_mut()
     }
 
-    /// Target update θ′ ← (1 − τ)·θ′ + τ·θ (SIM_MARL.md §8.3).
+    /// Target update θ′ ← (1 − τ)·θ′ + τ·θ (docs/training.md#local-maddpg).
     pub fn soft_update_from(&mut self, source: &Mlp, tau: f32) {
         for (dst, src) in self.tensors_mut().zip(source.tensors()) {
             for (d, &s) in dst.iter_mut().zip(src) {

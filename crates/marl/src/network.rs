@@ -75,7 +75,7 @@ impl Network {
     }
 
     /// Forward pass through detached weights: gradients reach `x` but not this network, as in
-    /// the actor loss −Q(o, μ(o)) where only μ is updated (SIM_MARL.md §8.3).
+    /// the actor loss −Q(o, μ(o)) where only μ is updated (docs/training.md#local-maddpg).
     pub fn forward_frozen(&self, x: &Tensor) -> Result<Tensor, MarlError> {
         self.forward_with(x, |v| v.as_tensor().detach())
     }

@@ -1,4 +1,4 @@
-//! Fused Leaky-ReLU for the MLP hot path (SIM_MARL.md §8.2): one candle op with its derivative
+//! Fused Leaky-ReLU for the MLP hot path (docs/training.md#local-maddpg): one candle op with its derivative
 //! that also appends the constant-one column the next layer's bias is multiplied with.
 
 use candle_core::{CpuStorage, CustomOp1, CustomOp2, Layout, Shape, Tensor};

@@ -64,7 +64,7 @@ impl Policy {
 /// How a blend combines its members' actions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum BlendRule {
-    /// `a = Σ_j w_j μ_j(o)` (SPEC §3.5; the default).
+    /// `a = Σ_j w_j μ_j(o)` (docs/model.md#decision-rule; the default).
     #[default]
     Sum,
     /// The weighted sum rescaled, per action vector, to the weighted mean of the members' action
@@ -73,7 +73,7 @@ pub enum BlendRule {
     NormPreserving,
 }
 
-/// The blended action of a decision, `a = Σ_j w_j μ_j(o)` (SPEC §3.5), for a row-major batch of
+/// The blended action of a decision, `a = Σ_j w_j μ_j(o)` (docs/model.md#decision-rule), for a row-major batch of
 /// observations; every member must map the same dims. Accumulated in f64.
 pub fn blend(members: &[(&Policy, f64)], obs: &[f32]) -> Result<Vec<f64>, MarlError> {
     blend_with(members, obs, BlendRule::Sum)

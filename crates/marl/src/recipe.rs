@@ -26,8 +26,8 @@ pub const RECIPE_IMITATION: Imitation = Imitation {
 pub const RECIPE_CRITIC_WARMUP_EPISODES: usize = 50;
 pub const RECIPE_TERMINAL_ON_DEATH: bool = true;
 
-/// The simulator of a library skill for `env` + `family` + `task` (SIM_MARL.md §7.12):
-/// flocking is leaderless, the reference's training configuration (§7.6) — with a leader the
+/// The simulator of a library skill for `env` + `family` + `task` (docs/simulator.md#state-and-constants):
+/// flocking is leaderless, the reference's training configuration (docs/simulator.md#flocking-leaders) — with a leader the
 /// flock's order stays near 0.96 (docs/library.md "Leaderless flocking"); adversarial observes
 /// health and pays for damage taken (the recipe above).
 pub fn library_sim_config(env: &[f64], family: &str, task: &[f64]) -> Result<SimConfig, MarlError> {
@@ -43,7 +43,7 @@ pub fn library_sim_config(env: &[f64], family: &str, task: &[f64]) -> Result<Sim
 }
 
 /// The training configuration of a library skill of `family`: the paper table
-/// (SIM_MARL.md §8.9) plus, for adversarial skills, the recipe above (the warm start applies to
+/// (docs/training.md#local-maddpg) plus, for adversarial skills, the recipe above (the warm start applies to
 /// training from scratch only; fine-tuning starts from the base skill).
 pub fn library_train_config(family: Family) -> TrainConfig {
     let mut config = TrainConfig::paper(family);

@@ -1,4 +1,4 @@
-//! Fine-tuning ("refine", SIM_MARL.md §8.8): train a base skill further on a target environment
+//! Fine-tuning ("refine", docs/training.md#fine-tuning-refine): train a base skill further on a target environment
 //! and task under the library's conventions, or run the same training from scratch to compare.
 
 use serde::{Deserialize, Serialize};
@@ -158,7 +158,7 @@ fn finish(trained: TrainedSkill, base: serde_json::Value) -> Result<Refined, Mar
     })
 }
 
-/// Fine-tunes the skill file `base` on `spec`'s target (SIM_MARL.md §8.8): its actor and critic
+/// Fine-tunes the skill file `base` on `spec`'s target (docs/training.md#fine-tuning-refine): its actor and critic
 /// (plus targets and Adam for a checkpoint) start the run, the replay buffer starts empty, and
 /// an actor-only base gets a fresh critic warmed up critic-only. `on_round` sees every round;
 /// returning false stops the run with [`MarlError::Cancelled`].

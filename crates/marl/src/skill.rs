@@ -1,5 +1,5 @@
 //! The skill file: a skill's networks as safetensors with PyTorch names (`actor.fc1.weight`, …,
-//! SIM_MARL.md §8.2) and the architecture plus provenance in the metadata; bit-exact round trip.
+//! docs/training.md#local-maddpg) and the architecture plus provenance in the metadata; bit-exact round trip.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -15,7 +15,7 @@ use crate::MarlError;
 
 /// `format` metadata value of a skill file.
 pub const SKILL_FORMAT: &str = "skillgraph-skill/1";
-/// `activation` metadata value: the hidden activation of every network (§8.2).
+/// `activation` metadata value: the hidden activation of every network (docs/training.md#local-maddpg).
 pub const ACTIVATION: &str = "leaky_relu";
 
 /// What a skill was trained for and how (stored as JSON strings in the metadata).
@@ -49,7 +49,7 @@ impl SkillMeta {
 }
 
 /// Target networks and optimiser moments: present in trainer checkpoints, so a fine-tuning run
-/// resumes exactly where training stopped (§8.8); shipped skills leave it out.
+/// resumes exactly where training stopped (docs/training.md#fine-tuning-refine); shipped skills leave it out.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrainerState {
     pub target_actor: Mlp,

@@ -1,4 +1,4 @@
-//! The local-MADDPG training loop (SIM_MARL.md §8.3–8.6, §8.8): roll out E parallel episodes with
+//! The local-MADDPG training loop (docs/training.md#local-maddpg, #fine-tuning-refine): roll out E parallel episodes with
 //! group exploration, store every learner transition, then run the update iterations.
 
 use std::time::Instant;
@@ -20,24 +20,24 @@ use crate::seed::stream;
 use crate::skill::{fit_simulator, Skill, SkillMeta};
 use crate::MarlError;
 
-/// Flocking training episodes (paper table, SIM_MARL.md §8.6, §8.9).
+/// Flocking training episodes (paper table, docs/training.md#local-maddpg).
 pub const PAPER_EPISODES_FLOCKING: usize = 1800;
-/// Adversarial training episodes (paper table, SIM_MARL.md §8.6, §8.9).
+/// Adversarial training episodes (paper table, docs/training.md#local-maddpg).
 pub const PAPER_EPISODES_ADVERSARIAL: usize = 1200;
-/// Update iterations per 200-step episode (SIM_MARL.md §8.3 cadence).
+/// Update iterations per 200-step episode (docs/training.md#local-maddpg cadence).
 pub const UPDATES_PER_EPISODE: usize = 20;
-/// Checkpoint interval in episodes (SIM_MARL.md §8.7).
+/// Checkpoint interval in episodes (docs/training.md#evaluation).
 pub const CHECKPOINT_EVERY: usize = 200;
-/// Training seed (SIM_MARL.md §8.6, ref 226).
+/// Training seed (docs/training.md#local-maddpg, ref 226).
 pub const PAPER_SEED: u64 = 226;
 /// Learning rate of behaviour cloning ([`Imitation`]).
 pub const IMITATION_LR: f64 = 1e-3;
-/// Critic-only warm-up episodes when fine-tuning an actor-only skill (SIM_MARL.md §8.8).
+/// Critic-only warm-up episodes when fine-tuning an actor-only skill (docs/training.md#fine-tuning-refine).
 pub const CRITIC_WARMUP_EPISODES: usize = 5;
-/// Default fine-tuning budget as a fraction of the from-scratch episodes (SIM_MARL.md §8.8).
+/// Default fine-tuning budget as a fraction of the from-scratch episodes (docs/training.md#fine-tuning-refine).
 pub const REFINE_FRACTION: f64 = 0.25;
 
-/// RNG streams derived from the seed, one per purpose (SIM_MARL.md §7.12 determinism).
+/// RNG streams derived from the seed, one per purpose (docs/simulator.md#state-and-constants determinism).
 const STREAM_INIT: u64 = 0;
 const STREAM_ENV: u64 = 1;
 const STREAM_NOISE: u64 = 2;
@@ -53,13 +53,13 @@ pub struct TrainConfig {
     /// Update iterations per episode; a round of E episodes runs E times as many.
     pub updates_per_episode: usize,
     pub buffer_capacity: usize,
-    /// Environments stepped in parallel per round (SIM_MARL.md §8.6 E).
+    /// Environments stepped in parallel per round (docs/training.md#local-maddpg E).
     pub n_envs: usize,
     pub seed: u64,
     pub checkpoint_every: usize,
-    /// Critic-only iterations for this many episodes (fine-tuning without a critic, §8.8).
+    /// Critic-only iterations for this many episodes (fine-tuning without a critic, docs/training.md#fine-tuning-refine).
     pub critic_warmup_episodes: usize,
-    /// Mark a dying agent's last transition terminal (§7.8.5 option; ref and default: never).
+    /// Mark a dying agent's last transition terminal (docs/simulator.md#adversarial-attacks-health-rewards option; ref and default: never).
     pub terminal_on_death: bool,
     /// Adversarial curriculum: a weaker red first (default none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -102,7 +102,7 @@ impl Curriculum {
 }
 
 impl TrainConfig {
-    /// The paper table's settings for `family` (SIM_MARL.md §8.9).
+    /// The paper table's settings for `family` (docs/training.md#local-maddpg).
     pub fn paper(family: Family) -> Self {
         let (net, episodes) = match family {
             Family::Flocking => (FLOCKING_NET, PAPER_EPISODES_FLOCKING),
@@ -210,7 +210,7 @@ impl Trainer {
         Ok(trainer)
     }
 
-    /// A fine-tuning run from `skill` (SIM_MARL.md §8.8): its actor, critic and — for a trainer
+    /// A fine-tuning run from `skill` (docs/training.md#fine-tuning-refine): its actor, critic and — for a trainer
     /// checkpoint — targets and Adam moments; network shapes come from the skill. Without a
     /// critic, a fresh one is warmed up critic-only for [`CRITIC_WARMUP_EPISODES`].
     pub fn from_skill(
@@ -387,7 +387,7 @@ impl Trainer {
     }
 
     /// One round: E exploratory episodes into the buffer, then E × `updates_per_episode`
-    /// update iterations once the buffer holds a batch (SIM_MARL.md §8.3 cadence).
+    /// update iterations once the buffer holds a batch (docs/training.md#local-maddpg cadence).
     pub fn train_round(&mut self) -> Result<RoundLog, MarlError> {
         let started = Instant::now();
         let mut log = self.rollout();

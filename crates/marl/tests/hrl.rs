@@ -1,4 +1,4 @@
-//! The HRL-MAPPO high level (SIM_MARL.md §8.10): its observation and reward against hand-computed
+//! The HRL-MAPPO high level (docs/training.md#mappo): its observation and reward against hand-computed
 //! values, the distractor rule, and the decision protocol on a short scenario (decision times,
 //! success counting, the recorded trajectory's rewards).
 

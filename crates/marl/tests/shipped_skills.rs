@@ -1,5 +1,5 @@
-//! Skills shipped in `skills/`, loaded from their safetensors files and evaluated briefly (issue 5
-//! "Must show"): the flocking skill passes its bar; the adversarial skill (32-value observations
+//! Skills shipped in `skills/`, loaded from their safetensors files and evaluated briefly:
+//! the flocking skill passes its bar; the adversarial skill (32-value observations
 //! with health, docs/library.md) wins against the paper's red and clearly beats an untrained team.
 
 use std::path::PathBuf;

@@ -3,8 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 /// Activation of a layer. The graph's encoders use tanh (reference) or a ReLU in their hidden
-/// layers and tanh at the output (SPEC §3.1); the policies use Leaky-ReLU in their hidden layers,
-/// tanh at the actor's output and nothing (`identity`) at the critic's (SIM_MARL.md §8.2).
+/// layers and tanh at the output (docs/model.md#encoders); the policies use Leaky-ReLU in their hidden layers,
+/// tanh at the actor's output and nothing (`identity`) at the critic's (docs/training.md#local-maddpg).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Activation {
@@ -14,7 +14,7 @@ pub enum Activation {
     Identity,
 }
 
-/// Negative slope of Leaky-ReLU (PyTorch's default; SIM_MARL.md §8.2, ref `MLPNetwork`).
+/// Negative slope of Leaky-ReLU (PyTorch's default; docs/training.md#local-maddpg, ref `MLPNetwork`).
 pub const LEAKY_SLOPE: f32 = 0.01;
 
 /// tanh of f32 as a rational function (odd degree-13 numerator over even degree-6 denominator,

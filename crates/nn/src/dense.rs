@@ -35,7 +35,7 @@ impl Dense {
     }
 
     /// PyTorch's `nn.Linear` default: W, then b, ~ U(−1/√fan_in, 1/√fan_in) from the seeded RNG
-    /// (SIM_MARL.md §8.2; the graph's encoders start the same way).
+    /// (docs/training.md#local-maddpg; the graph's encoders start the same way).
     pub fn init(in_dim: usize, out_dim: usize, rng: &mut ChaCha8Rng) -> Dense {
         assert!(in_dim > 0 && out_dim > 0, "a layer needs positive widths");
         let bound = 1.0 / (in_dim as f32).sqrt();

@@ -1,5 +1,5 @@
 //! Actions from skills (`POST /v1/act`): the actors of a selected or blended decision evaluated
-//! on a batch of observations, `a = Σ w_j a_j` (SPEC §3.5). Actors are loaded from the stored
+//! on a batch of observations, `a = Σ w_j a_j` (docs/model.md#decision-rule). Actors are loaded from the stored
 //! weights once and cached by the weights' SHA-256.
 
 use std::collections::HashMap;

@@ -34,7 +34,7 @@ pub struct Config {
     pub graph: GraphConfig,
     pub jobs: JobsConfig,
     /// Raise glibc's mmap and trim thresholds for the whole process at start
-    /// (`skillgraph_marl::malloc`; the measurement behind the default is in `docs/decisions.md`).
+    /// (`skillgraph_marl::malloc`; the measurement behind the default is in docs/decisions/README.md).
     pub tune_allocator: bool,
 }
 
@@ -200,7 +200,7 @@ pub enum EnqueuePolicy {
     Never,
 }
 
-/// Refine jobs and the workers that run them (SPEC §6).
+/// Refine jobs and the workers that run them (docs/service.md#refine-jobs-and-workers).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct JobsConfig {
@@ -219,7 +219,7 @@ pub struct JobsConfig {
     pub lease_seconds: f64,
     /// A job whose lease expired this many times fails instead of going back to the queue.
     pub max_attempts: u32,
-    /// Episodes of a refine job; `None`: 25 % of the family's from-scratch episodes (SIM_MARL.md §8.8).
+    /// Episodes of a refine job; `None`: 25 % of the family's from-scratch episodes (docs/training.md#fine-tuning-refine).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub episodes: Option<usize>,
     /// Retrain the graph as soon as a job has added its skill (otherwise `graph.retrain` decides).

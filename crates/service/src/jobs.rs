@@ -1,4 +1,4 @@
-//! Refine jobs (SPEC §6): a refine decision enqueues a job for its base skill and the queried
+//! Refine jobs (docs/service.md#refine-jobs-and-workers): a refine decision enqueues a job for its base skill and the queried
 //! features (or reuses the open one for the same query up to rounding); workers claim jobs with a
 //! lease, extend it by heartbeat, and complete them with the fine-tuned skill, which joins the
 //! library in the same transaction that closes the job. An expired lease puts the job back.

@@ -1,5 +1,5 @@
-//! Adversarial: attack geometry, health, the survival / situation rewards (SIM_MARL.md §7.8)
-//! and the red team's scripted pursuit policy (§7.9).
+//! Adversarial: attack geometry, health, the survival / situation rewards (docs/simulator.md#adversarial-attacks-health-rewards)
+//! and the red team's scripted pursuit policy (docs/simulator.md#the-scripted-red-team).
 
 use crate::arena::{Arena, Vec2};
 use crate::config::{AdversarialParams, RedPolicy, SimError};
@@ -14,7 +14,7 @@ pub const RED: usize = 1;
 /// `delta = p_k − p_i` (min-image) at distance `d`: k is inside i's rear cone (θ_I > (1 − k_ang)π)
 /// and heading at i (θ_II < k_ang·π), within r_atta (checked by the caller). Comparing cosines
 /// instead of angles is exact up to rounding: arccos is decreasing. A zero velocity gives
-/// cos = 0 (θ = π/2), so a stationary agent neither attacks nor is attacked (§7.8.1).
+/// cos = 0 (θ = π/2), so a stationary agent neither attacks nor is attacked (docs/simulator.md#adversarial-attacks-health-rewards).
 #[inline]
 pub fn attacks(cos_k: f64, v_i: Vec2, v_k: Vec2, delta: Vec2, d: f64) -> bool {
     let cos_1 = v_i.dot(&delta) / (v_i.norm() * d + 1e-8);
@@ -62,7 +62,7 @@ impl AttackPass {
         })
     }
 
-    /// One attack / health update (§7.8.1–§7.8.4) on the post-move state of the agents alive at
+    /// One attack / health update (docs/simulator.md#adversarial-attacks-health-rewards) on the post-move state of the agents alive at
     /// the start of the step. Updates `hp`, marks `dying`, adds rewards. Victims are processed
     /// independently from the same state, so a victim killed now still attacks now.
     #[allow(clippy::too_many_arguments)]
@@ -132,7 +132,7 @@ impl AttackPass {
     }
 }
 
-/// The scripted red force on each alive red agent (§7.9, [`RedPolicy::force`]): pursue the
+/// The scripted red force on each alive red agent (docs/simulator.md#the-scripted-red-team, [`RedPolicy::force`]): pursue the
 /// nearest alive green agent (`paper`: the agent itself, force clipped to ±1 like green's;
 /// `reference`: a point 0.2 m behind it, unclipped), times the action gain; added to `force`.
 #[allow(clippy::too_many_arguments)]

@@ -1,4 +1,4 @@
-//! The arena (SIM_MARL.md §7.4): the square [−h, h]², periodic or walled, its minimum-image
+//! The arena (docs/simulator.md#one-step): the square [−h, h]², periodic or walled, its minimum-image
 //! deltas and the wrapping of positions.
 
 use nalgebra::Vector2;
@@ -27,7 +27,7 @@ impl Arena {
         }
     }
 
-    /// `to − from`, with one minimum-image wrap per component on a periodic arena (§7.4).
+    /// `to − from`, with one minimum-image wrap per component on a periodic arena (docs/simulator.md#one-step).
     #[inline]
     pub fn delta(&self, from: Vec2, to: Vec2) -> Vec2 {
         let mut d = to - from;

@@ -1,12 +1,12 @@
-//! One simulator instance's configuration: every constant of SIM_MARL.md §7.2 / §7.8.2 / §7.10
-//! as a named field, and the parse from environment + task feature vectors (§7.12).
+//! One simulator instance's configuration: every constant of docs/simulator.md#state-and-constants, #adversarial-attacks-health-rewards, #flocking-reward
+//! as a named field, and the parse from environment + task feature vectors (docs/simulator.md#state-and-constants).
 
 use std::fmt;
 
 /// What went wrong when building a simulator: the message names the field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
-    /// A family the simulator cannot run (SPEC §6: "a job for another family fails").
+    /// A family the simulator cannot run (docs/service.md#refine-jobs-and-workers: a job for another family fails).
     #[error("unknown task family `{0}`: the simulator runs `flocking` and `adversarial`")]
     UnknownFamily(String),
     /// A feature vector of the wrong length.
@@ -36,9 +36,9 @@ fn invalid(field: &'static str, message: impl Into<String>) -> SimError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Boundary {
-    /// Torus of side L: minimum-image deltas, positions wrap (§7.4).
+    /// Torus of side L: minimum-image deltas, positions wrap (docs/simulator.md#one-step).
     Periodic,
-    /// Spring walls at ±L/2 (§7.3 step 3).
+    /// Spring walls at ±L/2 (docs/simulator.md#one-step step 3).
     Fixed,
 }
 
@@ -125,7 +125,7 @@ impl Family {
         }
     }
 
-    /// The task feature names in paper vector order (SPEC §2).
+    /// The task feature names in paper vector order (docs/model.md#feature-schema).
     pub fn feature_names(self) -> &'static [&'static str] {
         match self {
             Family::Flocking => &["v_max", "v_min", "d_ref", "r_perc"],
@@ -140,7 +140,7 @@ impl fmt::Display for Family {
     }
 }
 
-/// How the velocity limit v_max is applied (§7.3 step 7).
+/// How the velocity limit v_max is applied (docs/simulator.md#one-step step 7).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum VelocityClip {
@@ -150,16 +150,16 @@ pub enum VelocityClip {
     Norm,
 }
 
-/// Flocking task parameters and constants (§7.6, §7.10).
+/// Flocking task parameters and constants (docs/simulator.md#flocking-leaders, #flocking-reward).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FlockingParams {
     /// Reference neighbour distance d_ref, m (task feature; paper 0.4–0.7, ref 0.6).
     pub d_ref: f64,
-    /// Number of leaders, the first rows (§7.6 Default 1; 0 = the ref training config).
+    /// Number of leaders, the first rows (docs/simulator.md#flocking-leaders Default 1; 0 = the ref training config).
     pub n_leaders: usize,
     /// Leader speed, m/s (ref `leader_v` 0.3).
     pub leader_speed: f64,
-    /// Fixed arena: leader waypoints; `None` = the demo path of §7.11 scaled into the arena.
+    /// Fixed arena: leader waypoints; `None` = the demo path of docs/scenario.md scaled into the arena.
     pub leader_path: Option<Vec<[f64; 2]>>,
     /// Fixed arena: the leader path is a closed loop (Default) or stops at its last point (ref).
     pub leader_path_closed: bool,
@@ -189,7 +189,7 @@ impl FlockingParams {
     }
 }
 
-/// Which rule the scripted red team follows (SIM_MARL.md §7.9, `red.model`).
+/// Which rule the scripted red team follows (docs/simulator.md#the-scripted-red-team, `red.model`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RedModel {
@@ -243,11 +243,11 @@ impl fmt::Display for RedModel {
     }
 }
 
-/// The red team's scripted policy f = k_p (p_c − p) + k_v (v_c − v) (§7.9); the target point
+/// The red team's scripted policy f = k_p (p_c − p) + k_v (v_c − v) (docs/simulator.md#the-scripted-red-team); the target point
 /// and the force clip follow [`RedPolicy::model`].
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RedPolicy {
-    /// `paper` (Default) or `reference` (§7.9).
+    /// `paper` (Default) or `reference` (docs/simulator.md#the-scripted-red-team).
     pub model: RedModel,
     /// Position gain k_p (paper 1).
     pub k_p: f64,
@@ -305,7 +305,7 @@ impl Default for RedPolicy {
     }
 }
 
-/// Adversarial task parameters and constants (§7.8).
+/// Adversarial task parameters and constants (docs/simulator.md#adversarial-attacks-health-rewards).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AdversarialParams {
     /// Red agents (the green count is [`SimConfig::n_agents`]); paper 50 v 50.
@@ -336,7 +336,7 @@ pub struct AdversarialParams {
     pub reward_sharing: f64,
     /// Observe health: append own health and the observed enemies' health (each / hp_max, 0 for
     /// an empty slot) to the observation, 4·(1 + n_h) + 1 + n_h/2 = 32 values for n_h = 6.
-    /// Default off: the 28-value layout of §7.7.
+    /// Default off: the 28-value layout of docs/simulator.md#observation-and-action.
     pub observe_health: bool,
 }
 
@@ -368,7 +368,7 @@ pub enum Task {
     Adversarial(AdversarialParams),
 }
 
-/// Everything one simulator instance needs. Defaults follow SIM_MARL.md's **Default** column;
+/// Everything one simulator instance needs. Defaults follow docs/simulator.md;
 /// every field is public and may be overridden before [`crate::Env::new`] (which validates).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SimConfig {
@@ -404,8 +404,8 @@ pub struct SimConfig {
     pub n_h: usize,
     /// Episode length in steps (paper 200).
     pub episode_len: u32,
-    /// Reproduce the reference's quirks where they are cheap (§7.8.2 absolute regeneration 0.1,
-    /// §7.8.4 one-sided rewards). Default off.
+    /// Reproduce the reference's quirks where they are cheap (docs/simulator.md#adversarial-attacks-health-rewards absolute regeneration 0.1,
+    /// docs/simulator.md#adversarial-attacks-health-rewards one-sided rewards). Default off.
     pub ref_compat: bool,
     /// The scenario.
     pub task: Task,
@@ -423,7 +423,7 @@ pub const ADVERSARIAL_EPISODE_STEPS: u32 = 500;
 pub const MAX_AGENTS: usize = 100_000;
 
 impl SimConfig {
-    /// A flocking configuration with the defaults of §7.2 / §7.10.
+    /// A flocking configuration with the defaults of docs/simulator.md#state-and-constants, #flocking-reward.
     pub fn flocking(
         boundary: Boundary,
         length: f64,
@@ -454,7 +454,7 @@ impl SimConfig {
         }
     }
 
-    /// An adversarial configuration with the defaults of §7.2 / §7.8 (r_perc 3, paper).
+    /// An adversarial configuration with the defaults of docs/simulator.md#state-and-constants, #adversarial-attacks-health-rewards (r_perc 3, paper).
     pub fn adversarial(
         boundary: Boundary,
         length: f64,
@@ -473,7 +473,7 @@ impl SimConfig {
     }
 
     /// Builds a configuration from an environment feature vector `(boundary, L)` and a task
-    /// vector of `family` (§7.12): flocking `(v_max, v_min, d_ref, r_perc)`, adversarial
+    /// vector of `family` (docs/simulator.md#state-and-constants): flocking `(v_max, v_min, d_ref, r_perc)`, adversarial
     /// `(v_max, v_min, Δh, n_o, r_atta)`; `n_o` is rounded to the nearest integer ≥ 1.
     pub fn from_features(env: &[f64], family: &str, task: &[f64]) -> Result<Self, SimError> {
         let family = Family::parse(family)?;
@@ -542,7 +542,7 @@ impl SimConfig {
         }
     }
 
-    /// Observation length: 4·(1 + n_h) (28 for both paper families, §7.7); adversarial with
+    /// Observation length: 4·(1 + n_h) (28 for both paper families, docs/simulator.md#observation-and-action); adversarial with
     /// [`AdversarialParams::observe_health`] adds 1 + n_h/2 (32 for n_h = 6).
     pub fn obs_dim(&self) -> usize {
         let base = 4 * (1 + self.n_h);

@@ -12,7 +12,7 @@ use crate::metrics::neighbour_metrics;
 use crate::neighbours::{Grid, TopK, NONE};
 use crate::physics::{self, VelocityLimit};
 
-/// Action dimension: a 2-D force in [−1, 1]² (§7.7).
+/// Action dimension: a 2-D force in [−1, 1]² (docs/simulator.md#observation-and-action).
 pub const ACT_DIM: usize = 2;
 
 /// How an adversarial episode ended.
@@ -45,12 +45,12 @@ pub struct TeamInfo {
     /// Mean reward over the team's agents alive at the start of the step.
     pub mean_reward: f64,
     /// Order (alignment): mean cosine between an agent's velocity and its observed teammates',
-    /// averaged over the team's agents (0 for an agent without teammates in view), §8.7.
+    /// averaged over the team's agents (0 for an agent without teammates in view), docs/training.md#evaluation.
     pub order: f64,
     /// Flocking: mean |d − d_ref| over each agent's observed neighbours, averaged over the
     /// agents that have neighbours (`None` in adversarial).
     pub distance_error: Option<f64>,
-    /// Flocking: the distance metric of §8.7, the fraction of an agent's observed neighbours
+    /// Flocking: the distance metric of docs/training.md#evaluation, the fraction of an agent's observed neighbours
     /// with |d − d_ref| < 0.05 (0 without neighbours), averaged over agents.
     pub distance_metric: Option<f64>,
 }
@@ -105,7 +105,7 @@ pub struct Env {
     attack: AttackPass,
     /// Health lost to attacks since the episode's start, per team.
     damage_taken: [f64; 2],
-    /// Adversarial health observation (SIM_MARL §7.7 option) and its scale.
+    /// Adversarial health observation (docs/simulator.md#observation-and-action option) and its scale.
     observe_health: bool,
     inv_hp_max: f64,
     rng: ChaCha8Rng,
@@ -186,14 +186,14 @@ impl Env {
         Ok(env)
     }
 
-    /// Starts a new episode from a state drawn with `seed` (§7.5) and computes its observations.
+    /// Starts a new episode from a state drawn with `seed` (docs/simulator.md#one-step) and computes its observations.
     pub fn reset(&mut self, seed: u64) -> &StepInfo {
         self.rng = ChaCha8Rng::seed_from_u64(seed);
         let h = self.arena.half;
         match &self.cfg.task {
             Task::Flocking(_) => {
                 for i in 0..self.n {
-                    // Leaders start in the central half (§7.5 Default), followers anywhere.
+                    // Leaders start in the central half (docs/simulator.md#one-step Default), followers anywhere.
                     let span = if i < self.n_leaders { 0.5 * h } else { h };
                     self.pos[i] = Vec2::new(
                         self.rng.random_range(-span..=span),
@@ -264,11 +264,11 @@ impl Env {
         &self.info
     }
 
-    /// Advances one step (§7.3). `actions` holds n_agents × 2 values, row-major; only the
+    /// Advances one step (docs/simulator.md#one-step). `actions` holds n_agents × 2 values, row-major; only the
     /// learning rows are read (clamped to [−1, 1], non-finite → 0): red is scripted and leaders
     /// move on their own. After the call, [`Env::prev_obs`], [`Env::obs`], [`Env::rewards`] and
     /// [`Env::transition_mask`] describe one transition per learning agent that was alive at the
-    /// start of the step (a dying agent's last one included, §8.4 Default). A finished episode
+    /// start of the step (a dying agent's last one included, docs/training.md#local-maddpg Default). A finished episode
     /// is not advanced: the call only clears rewards and the transition mask.
     pub fn step(&mut self, actions: &[f32]) -> &StepInfo {
         assert_eq!(
@@ -441,7 +441,7 @@ impl Env {
         }
     }
 
-    /// The neighbour pass and observation rows (§7.7) for every agent alive now; also the unit
+    /// The neighbour pass and observation rows (docs/simulator.md#observation-and-action) for every agent alive now; also the unit
     /// headings v/(‖v‖ + 1e-8) that reward and metrics share.
     fn observe(&mut self) {
         let n_h = self.cfg.n_h;
@@ -640,7 +640,7 @@ fn share_rewards(s: f32, was_alive: &[bool], n_green: usize, rewards: &mut [f32]
 /// Read access and small setters.
 impl Env {
     /// Adversarial: observe as a policy of `obs_dim` inputs expects (28, or 32 with health,
-    /// §7.7), in place and at any step: the buffers are resized and the current observations
+    /// docs/simulator.md#observation-and-action), in place and at any step: the buffers are resized and the current observations
     /// recomputed. An error names a width no layout gives.
     pub fn match_obs_dim(&mut self, obs_dim: usize) -> Result<(), SimError> {
         if obs_dim == self.obs_dim {

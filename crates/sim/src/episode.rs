@@ -1,11 +1,11 @@
-//! One episode's figures (SIM_MARL.md §8.7): the flocking metrics averaged over its steps, the
+//! One episode's figures (docs/training.md#evaluation): the flocking metrics averaged over its steps, the
 //! adversarial outcome, and a runner that plays an episode with any action function — a
 //! [`crate::policy::Controller`] or a trained actor.
 
 use crate::config::Task;
 use crate::env::{Env, Outcome};
 
-/// Averages per-step flocking figures over an episode (§8.7: over agents and steps).
+/// Averages per-step flocking figures over an episode (docs/training.md#evaluation: over agents and steps).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct FlockingEpisode {
     pub steps: u32,
@@ -49,7 +49,7 @@ pub fn learner_mean_reward(env: &Env) -> f64 {
     }
 }
 
-/// The result of one adversarial episode (§8.7).
+/// The result of one adversarial episode (docs/training.md#evaluation).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct AdversarialEpisode {
     /// Green alive > 0 and red alive = 0.

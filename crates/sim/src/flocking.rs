@@ -1,5 +1,5 @@
-//! Flocking: the leaders' fixed motion (SIM_MARL.md §7.6) and the attraction / repulsion /
-//! alignment reward over each agent's observed neighbours (§7.10).
+//! Flocking: the leaders' fixed motion (docs/simulator.md#flocking-leaders) and the attraction / repulsion /
+//! alignment reward over each agent's observed neighbours (docs/simulator.md#flocking-reward).
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -11,7 +11,7 @@ use crate::physics::VelocityLimit;
 
 /// A leader's waypoint counts as reached within this distance, m (ref).
 const WAYPOINT_REACHED: f64 = 0.1;
-/// The corner points of the demo leader path (§7.11), inside |x|, |y| ≤ 2.3.
+/// The corner points of the demo leader path (docs/scenario.md), inside |x|, |y| ≤ 2.3.
 pub const DEMO_PATH: [[f64; 2]; 8] = [
     [2.0, -1.5],
     [-1.0, -1.5],
@@ -26,7 +26,7 @@ pub const DEMO_PATH: [[f64; 2]; 8] = [
 pub const DEMO_EXTENT: f64 = 2.3;
 
 /// The default fixed-arena leader path: the demo path's corners scaled by (h − 0.5)/2.3 so it
-/// keeps 0.5 m from the walls (§7.6 Default; the corners are not rounded).
+/// keeps 0.5 m from the walls (docs/simulator.md#flocking-leaders Default; the corners are not rounded).
 pub fn default_leader_path(half: f64) -> Vec<[f64; 2]> {
     let scale = (half - 0.5).max(0.5 * half) / DEMO_EXTENT;
     DEMO_PATH
@@ -50,7 +50,7 @@ pub(crate) struct Leaders {
     /// The leaders' common velocity (periodic heading, or the centre's velocity).
     pub velocity: Vec2,
     offsets: Vec<Vec2>,
-    /// Leaders obey the same velocity limits as everyone (§7.3 step 7), centre included.
+    /// Leaders obey the same velocity limits as everyone (docs/simulator.md#one-step step 7), centre included.
     limit: VelocityLimit,
 }
 
@@ -157,14 +157,14 @@ impl Leaders {
         self.limit.apply(&mut self.velocity);
     }
 
-    /// §7.3 step 6: the velocity the leaders take this step.
+    /// docs/simulator.md#one-step step 6: the velocity the leaders take this step.
     pub fn steer_step(&mut self) {
         if self.count > 0 && self.boundary == Boundary::Fixed {
             self.steer();
         }
     }
 
-    /// §7.3 step 8 (fixed arena): moves the centre and overwrites the leaders' positions.
+    /// docs/simulator.md#one-step step 8 (fixed arena): moves the centre and overwrites the leaders' positions.
     pub fn place(&mut self, dt: f64, pos: &mut [Vec2]) {
         if self.count == 0 || self.boundary != Boundary::Fixed {
             return;
@@ -176,7 +176,7 @@ impl Leaders {
     }
 }
 
-/// The flocking reward of one agent (§7.10, ref form with dead-band) over its observed
+/// The flocking reward of one agent (docs/simulator.md#flocking-reward, ref form with dead-band) over its observed
 /// neighbours `slots` at distances `dist`, with unit headings `heading` (v/(‖v‖ + 1e-8)):
 /// `r = −Σ pen(d) − k_alig·‖mean_j v̂_j − v̂_i‖`, 0 without neighbours.
 pub(crate) fn reward(

@@ -1,8 +1,8 @@
-//! Swarm simulator: flocking and adversarial environments (SIM_MARL.md §7).
+//! Swarm simulator: flocking and adversarial environments (docs/simulator.md).
 //! Pure computation: no I/O besides rendering to files on request.
 //!
 //! # API
-//! - [`SimConfig`] holds every constant of SIM_MARL.md §7.2 / §7.8.2 / §7.10 as a public field
+//! - [`SimConfig`] holds every constant of docs/simulator.md#state-and-constants, #adversarial-attacks-health-rewards, #flocking-reward as a public field
 //!   (defaults = the spec's **Default** column); build one with [`SimConfig::from_features`]
 //!   (env `(boundary, L)`, family `"flocking"` task `(v_max, v_min, d_ref, r_perc)` or
 //!   `"adversarial"` task `(v_max, v_min, Δh, n_o, r_atta)`) or [`SimConfig::flocking`] /
@@ -17,7 +17,7 @@
 //!   deaths, kills, attacks, mean reward, order, distance error / metric).
 //!   Rows: flocking `0..N` with leaders first; adversarial green `0..n_green` then red (scripted).
 //! - [`BatchEnv`]: many envs stepped in parallel (rayon); identical to stepping each in turn.
-//! - [`metrics`]: the §8.7 evaluation metrics of a state (distance, order, |d − d_ref|).
+//! - [`metrics`]: the docs/training.md#evaluation evaluation metrics of a state (distance, order, |d − d_ref|).
 //! - [`episode`]: one episode's figures (flocking metrics over its steps; adversarial win,
 //!   survivors, kills, self-damage) and [`episode::run_episode`] for any
 //!   `FnMut(&[f32] obs, &mut [f32] actions)`.

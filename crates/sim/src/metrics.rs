@@ -1,4 +1,4 @@
-//! Evaluation metrics (SIM_MARL.md §8.7): the flocking distance and order metrics over each
+//! Evaluation metrics (docs/training.md#evaluation): the flocking distance and order metrics over each
 //! agent's ≤ n_h nearest neighbours within r_perc (minimum image), and the mean and spread of a
 //! figure over episodes.
 
@@ -7,7 +7,7 @@ use std::ops::Range;
 use crate::arena::{Arena, Vec2};
 use crate::neighbours::{Grid, TopK, NONE};
 
-/// Tolerance of the distance metric, m (§8.7).
+/// Tolerance of the distance metric, m (docs/training.md#evaluation).
 pub const DISTANCE_METRIC_TOLERANCE: f64 = 0.05;
 
 /// Neighbour-based figures of one team at one instant.

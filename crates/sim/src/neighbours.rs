@@ -2,7 +2,7 @@
 //! "the K nearest within r" by ring search with partial selection, and "all within r".
 //!
 //! The grid is rebuilt once per step (a counting sort, no allocation) and serves contacts,
-//! observations, rewards, attack geometry and the scripted red targeting (SIM_MARL.md §8.11).
+//! observations, rewards, attack geometry and the scripted red targeting (docs/simulator.md#design).
 
 use crate::arena::{Arena, Vec2};
 use crate::config::{Boundary, MAX_NEIGHBOURS};
@@ -11,7 +11,7 @@ use crate::config::{Boundary, MAX_NEIGHBOURS};
 pub const NONE: u32 = u32::MAX;
 
 /// The K best candidates seen so far, sorted by (distance², index): nearest first, ties to the
-/// lower agent index (§7.7 Default).
+/// lower agent index (docs/simulator.md#observation-and-action Default).
 #[derive(Debug, Clone, Copy)]
 pub struct TopK {
     k: usize,

@@ -1,4 +1,4 @@
-//! The shared physics of one step (SIM_MARL.md §7.3): agent–agent contact forces, wall forces
+//! The shared physics of one step (docs/simulator.md#one-step): agent–agent contact forces, wall forces
 //! and the velocity limits (v_max clip, v_min floor).
 
 use crate::arena::{Arena, Vec2};
@@ -15,8 +15,8 @@ pub(crate) struct NeighbourLists<'a> {
     pub r_perc: f64,
 }
 
-/// Adds the agent–agent contact forces (§7.3 step 2), on i: `k_ball·|δ|·(p_i − p_j)/(d + 1e-8)`
-/// for every alive j closer than r_i + r_j. Dead agents have no contacts (§7.8.3 Default).
+/// Adds the agent–agent contact forces (docs/simulator.md#one-step step 2), on i: `k_ball·|δ|·(p_i − p_j)/(d + 1e-8)`
+/// for every alive j closer than r_i + r_j. Dead agents have no contacts (docs/simulator.md#adversarial-attacks-health-rewards Default).
 ///
 /// The contact partners come from the neighbour lists whenever those are provably complete
 /// within the contact reach — a list that is not full holds every agent of its group within
@@ -72,7 +72,7 @@ pub(crate) fn add_contact_forces(
     }
 }
 
-/// The spring-and-damper wall force on one agent in a fixed arena (§7.3 step 3).
+/// The spring-and-damper wall force on one agent in a fixed arena (docs/simulator.md#one-step step 3).
 #[inline]
 pub(crate) fn wall_force(cfg: &SimConfig, half: f64, p: Vec2, v: Vec2) -> Vec2 {
     let r = cfg.radius;
@@ -94,7 +94,7 @@ pub(crate) fn wall_force(cfg: &SimConfig, half: f64, p: Vec2, v: Vec2) -> Vec2 {
     f
 }
 
-/// The velocity limits of §7.3 step 7: the v_max clip (per component or on the norm) and the
+/// The velocity limits of docs/simulator.md#one-step step 7: the v_max clip (per component or on the norm) and the
 /// v_min floor (a zero velocity stays zero: it has no direction to rescale).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct VelocityLimit {

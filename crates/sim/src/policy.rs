@@ -26,7 +26,7 @@ const SCRIPTED_SPRING: f32 = 3.0;
 const SCRIPTED_ALIGN: f32 = 2.0;
 
 /// A scripted controller that acts from observations only. Flocking: a spring towards d_ref
-/// with each observed neighbour plus velocity matching. Adversarial: red's own rule (§7.9, the
+/// with each observed neighbour plus velocity matching. Adversarial: red's own rule (docs/simulator.md#the-scripted-red-team, the
 /// configured `red.model`) against the nearest observed enemy, clipped to green's [−1, 1].
 pub fn scripted(cfg: &SimConfig) -> impl FnMut(&[f32], &mut [f32]) + Send {
     let obs_dim = cfg.obs_dim();

@@ -1,9 +1,9 @@
-//! The paper's three-stage demonstration (SIM_MARL.md §7.11): two groups on predetermined paths
+//! The paper's three-stage demonstration (docs/scenario.md): two groups on predetermined paths
 //! flock, fight when they meet, and the survivors flock on — built from the flocking and
 //! adversarial [`Env`]s, one stage at a time, with the robots' state carried across.
 //!
 //! Stage 1 runs one flocking env per group (each observes only its own group); stage 2 one
-//! adversarial env, group A green (acting) and group B red (scripted, §7.9); stage 3 one flocking
+//! adversarial env, group A green (acting) and group B red (scripted, docs/simulator.md#the-scripted-red-team); stage 3 one flocking
 //! env of the surviving group. The caller acts on each env of [`Scenario::envs`] (rows of its
 //! `learner_mask`) and calls [`Scenario::step`]. Choices where the paper and the reference are
 //! silent are listed in `docs/scenario.md`.
@@ -52,7 +52,7 @@ pub const STAGE_LIMITS: [u32; 3] = [600, crate::config::ADVERSARIAL_EPISODE_STEP
 /// Group names, by index: A (green in the fight) and B (red).
 pub const GROUPS: [&str; 2] = ["A", "B"];
 
-/// The corner polyline rounded with circular arcs and resampled (§7.11): straight parts every
+/// The corner polyline rounded with circular arcs and resampled (docs/scenario.md): straight parts every
 /// `spacing` m, arcs every `arc_step` rad (at most, so each piece is cut evenly). A corner's arc
 /// uses `radius` unless its tangent points would pass the middle of an adjacent segment; then the
 /// radius shrinks so that the two arcs of a short segment meet at its middle. Starts at the first
@@ -135,7 +135,7 @@ pub fn centre(points: &[Vec2]) -> Option<Vec2> {
     (!points.is_empty()).then(|| points.iter().sum::<Vec2>() / points.len() as f64)
 }
 
-/// The encounter rule (§7.11): some robot of one group is strictly within `radius` of the other
+/// The encounter rule (docs/scenario.md): some robot of one group is strictly within `radius` of the other
 /// group's centre (the paper: r_perc; the scenario: [`ScenarioConfig::encounter_radius`]). `a`
 /// and `b` are the groups' alive robots.
 pub fn encounter(arena: &Arena, a: &[Vec2], b: &[Vec2], radius: f64) -> bool {
@@ -145,7 +145,7 @@ pub fn encounter(arena: &Arena, a: &[Vec2], b: &[Vec2], radius: f64) -> bool {
     near(a, b) || near(b, a)
 }
 
-/// The paper's test-time variations (§8.10): initial robot number ×1.1 / ×0.9, leader speed
+/// The paper's test-time variations (docs/training.md#mappo): initial robot number ×1.1 / ×0.9, leader speed
 /// ×1.4 / ×0.6.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Case {
@@ -254,7 +254,7 @@ pub struct ScenarioConfig {
     pub limits: [u32; 3],
     /// Stage 1 ends when a robot is strictly within this distance of the other group's centre, m.
     pub encounter_radius: f64,
-    /// The scripted red rule group B fights with in stage 2 (§7.9; default `paper`, as the
+    /// The scripted red rule group B fights with in stage 2 (docs/simulator.md#the-scripted-red-team; default `paper`, as the
     /// adversarial evaluation).
     pub red: RedModel,
 }
@@ -534,7 +534,7 @@ impl Scenario {
     }
 
     /// During the fight: observe as a skill of `obs_dim` inputs was trained to (28, or 32 with
-    /// health, §7.7), from this step on. Other stages are left alone; a width no layout gives is
+    /// health, docs/simulator.md#observation-and-action), from this step on. Other stages are left alone; a width no layout gives is
     /// an error.
     pub fn match_obs_dim(&mut self, obs_dim: usize) -> Result<(), SimError> {
         if self.stage != Stage::Adversarial {

@@ -11,7 +11,7 @@ use utoipa::ToSchema;
 
 use crate::jobs::JobStatusView;
 
-/// An environment + task query (SPEC §3.5).
+/// An environment + task query (docs/model.md#decision-rule).
 #[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 #[schema(example = json!({"environment": [1, 6], "family": "flocking", "task": [1, 0, 0.4, 3]}))]

@@ -1,4 +1,4 @@
-//! The refine worker (SPEC §6): a loop that claims a job over HTTP, fine-tunes the base skill's
+//! The refine worker (docs/service.md#refine-jobs-and-workers): a loop that claims a job over HTTP, fine-tunes the base skill's
 //! actor and critic with local-MADDPG in the simulator built from the job's target features,
 //! evaluates the result, and completes the job with the new skill — heartbeating all along so
 //! the lease holds, and stopping when the job is cancelled or the lease is lost. The same loop

@@ -1,4 +1,4 @@
-//! One training step's rows (SPEC §3.4): `batch` of each of the eight kinds, then the rival,
+//! One training step's rows (docs/model.md#loss-and-training): `batch` of each of the eight kinds, then the rival,
 //! mirror and twin rows, with the encoder inputs of the distinct samples they use.
 
 use rand::Rng;

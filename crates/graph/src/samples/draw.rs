@@ -4,7 +4,7 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-/// Samples drawn per class (SPEC §2, ref: 50).
+/// Samples drawn per class (docs/model.md#feature-schema, ref: 50).
 pub const DEFAULT_SAMPLE_COUNT: usize = 50;
 
 /// Edge samples lie within this fraction of the class width from one face of their class.

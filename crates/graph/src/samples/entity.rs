@@ -1,4 +1,4 @@
-//! The entity samples of a library (SPEC §3.3): `sample_count` points drawn in every class, their
+//! The entity samples of a library (docs/model.md#samples): `sample_count` points drawn in every class, their
 //! normalised features and encoder inputs, the positive (sample, skill) pairs, and the classes'
 //! neighbours and shared faces.
 

@@ -1,10 +1,10 @@
-//! The margin δ (SPEC §3.3): between two samples, and from a point to a class box, on normalised
+//! The margin δ (docs/model.md#samples): between two samples, and from a point to a class box, on normalised
 //! features weighted per environment feature or per family feature.
 
 use super::entity::SampleLibrary;
 
 impl SampleLibrary {
-    /// Environment margin δ(e, e') = Σ k_j |p_j − p'_j| / Σ k_j on normalised features (SPEC §3.3).
+    /// Environment margin δ(e, e') = Σ k_j |p_j − p'_j| / Σ k_j on normalised features (docs/model.md#samples).
     pub fn env_margin(&self, a: usize, b: usize) -> f64 {
         self.env_margin_of(&self.env_norm[a], &self.env_norm[b])
     }

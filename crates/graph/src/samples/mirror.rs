@@ -1,4 +1,4 @@
-//! Mirror and twin pairs (docs/decisions.md, "Mirror pairs across shared faces"): two virtual task
+//! Mirror and twin pairs (docs/decisions/007-mirror-pairs.md): two virtual task
 //! points mirrored across a face two task classes share, each scored by a skill of either class,
 //! and a virtual env point of the pair's shared environment class scored by both skills.
 

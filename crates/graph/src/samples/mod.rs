@@ -1,4 +1,4 @@
-//! The sample library (SPEC §3.3): entity samples drawn per class, normalisation bounds, positives,
+//! The sample library (docs/model.md#samples): entity samples drawn per class, normalisation bounds, positives,
 //! wrong-relation and entity-to-entity negatives, soft samples and their margin δ, per-step batches.
 
 mod batch;

@@ -1,4 +1,4 @@
-//! Negatives (SPEC §3.3): each positive's sample with the relation of the other kind (env ↔
+//! Negatives (docs/model.md#samples): each positive's sample with the relation of the other kind (env ↔
 //! task), and entity-to-entity pairs of two samples scored with random skills' relations.
 
 use rand::Rng;

@@ -1,4 +1,4 @@
-//! Rival rows (docs/decisions.md, "The select hinge"): a positive's sample that lies next to
+//! Rival rows (docs/decisions/006-select-hinge.md): a positive's sample that lies next to
 //! another class, scored by a skill of that class, for the rival hinge.
 
 use rand::Rng;

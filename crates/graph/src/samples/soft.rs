@@ -1,4 +1,4 @@
-//! Soft samples (SPEC §3.3): for each positive, a sample of another class or a virtual point
+//! Soft samples (docs/model.md#samples): for each positive, a sample of another class or a virtual point
 //! between and around the classes, with its margin δ from the positive's class.
 
 use rand::Rng;

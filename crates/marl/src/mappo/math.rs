@@ -1,4 +1,4 @@
-//! The arithmetic of MAPPO (SIM_MARL.md §8.9, §8.10): generalised advantage estimation, the PPO
+//! The arithmetic of MAPPO (docs/training.md#mappo): generalised advantage estimation, the PPO
 //! clipped surrogate, the Huber value loss, and value normalisation.
 
 use candle_core::Tensor;

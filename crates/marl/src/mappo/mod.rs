@@ -1,4 +1,4 @@
-//! MAPPO (SIM_MARL.md §8.9 MAPPO column, §8.10): a shared-parameter actor for every agent of a
+//! MAPPO (docs/training.md#mappo, docs/training.md#mappo): a shared-parameter actor for every agent of a
 //! team, a centralised value function V(s) on a wider state, the PPO clipped objective with
 //! GAE(λ) advantages, value normalisation, a Huber value loss, an entropy bonus, gradient-norm
 //! clipping and orthogonal initialisation; discrete (high-level skill choice) and Gaussian
@@ -25,44 +25,44 @@ use crate::MarlError;
 
 pub use learner::{Head, Mappo, PpoBatch, UpdateStats};
 
-/// Every MAPPO hyper-parameter in one place. [`MappoConfig::paper`] is the §8.9 MAPPO column;
-/// [`MappoConfig::high_level`] the §8.10 high-level settings.
+/// Every MAPPO hyper-parameter in one place. [`MappoConfig::paper`] is the MAPPO column (docs/training.md#mappo);
+/// [`MappoConfig::high_level`] the docs/training.md#mappo high-level settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MappoConfig {
     /// Training episodes.
     pub episodes: usize,
-    /// Steps per episode (the low-level simulator's `episode_len`; §8.9 200 flocking / 350
+    /// Steps per episode (the low-level simulator's `episode_len`; docs/training.md#local-maddpg 200 flocking / 350
     /// adversarial; the high level runs whole scenarios instead).
     pub episode_len: u32,
     pub actor_lr: f64,
     pub critic_lr: f64,
-    /// Adam ε (§8.10 1e-5).
+    /// Adam ε (docs/training.md#mappo 1e-5).
     pub adam_eps: f64,
     pub gamma: f64,
-    /// GAE λ (§8.9 "gae gamm" 0.95).
+    /// GAE λ (docs/training.md#local-maddpg "gae gamm" 0.95).
     pub gae_lambda: f64,
-    /// PPO epochs per update (§8.9: 20).
+    /// PPO epochs per update (docs/training.md#local-maddpg: 20).
     pub ppo_epochs: usize,
-    /// Minibatches per epoch (§8.10: 1).
+    /// Minibatches per epoch (docs/training.md#mappo: 1).
     pub minibatches: usize,
     /// At most this many rows per minibatch, drawn without replacement from the rollout
-    /// (§8.9 "batch" 2048; §8.10 1028).
+    /// (docs/training.md#local-maddpg "batch" 2048; docs/training.md#mappo 1028).
     pub batch_size: usize,
-    /// PPO clip ε (§8.9: 0.1 adversarial / 0.2 flocking).
+    /// PPO clip ε (docs/training.md#local-maddpg: 0.1 adversarial / 0.2 flocking).
     pub clip: f64,
-    /// Entropy bonus coefficient (§8.10: 0.01).
+    /// Entropy bonus coefficient (docs/training.md#mappo: 0.01).
     pub entropy_coef: f64,
-    /// Value-loss coefficient (§8.10: 1).
+    /// Value-loss coefficient (docs/training.md#mappo: 1).
     pub value_loss_coef: f64,
-    /// Global gradient-norm clip of each network (§8.10: 10).
+    /// Global gradient-norm clip of each network (docs/training.md#mappo: 10).
     pub max_grad_norm: f64,
-    /// Huber threshold of the value loss (§8.10: 10).
+    /// Huber threshold of the value loss (docs/training.md#mappo: 10).
     pub huber_delta: f64,
-    /// Normalise value targets with [`math::ValueNorm`] (§8.10: on).
+    /// Normalise value targets with [`math::ValueNorm`] (docs/training.md#mappo: on).
     pub value_norm: bool,
     pub actor: NetShape,
     pub critic: NetShape,
-    /// Orthogonal-init gain of the actor's output layer (§8.10 high level 5/3 as configured;
+    /// Orthogonal-init gain of the actor's output layer (docs/training.md#mappo high level 5/3 as configured;
     /// low level 0.01, the MAPPO code default).
     pub output_gain: f64,
     /// Initial standard deviation of the Gaussian head (a learned per-dimension log σ).
@@ -72,11 +72,11 @@ pub struct MappoConfig {
     pub checkpoint_every: usize,
 }
 
-/// Training seed (as local-MADDPG, SIM_MARL.md §8.6).
+/// Training seed (as local-MADDPG, docs/training.md#local-maddpg).
 pub const MAPPO_SEED: u64 = 226;
 
 impl MappoConfig {
-    /// The paper's MAPPO column for a low-level skill of `family` (§8.9), with the §8.10
+    /// The paper's MAPPO column for a low-level skill of `family` (docs/training.md#mappo), with the docs/training.md#mappo
     /// settings the table leaves open (entropy 0.01, value coef 1, grad norm 10, Huber 10,
     /// value normalisation, Adam ε 1e-5, one minibatch).
     pub fn paper(family: Family) -> Self {
@@ -131,7 +131,7 @@ impl MappoConfig {
         }
     }
 
-    /// The high-level policy of §8.10: the flocking column except 200 episodes; ref
+    /// The high-level policy of docs/training.md#mappo: the flocking column except 200 episodes; ref
     /// `comprehension_cfg.py`: batch 1028, hidden 64 × 3, lr 1e-3, 20 epochs, clip 0.2, one
     /// minibatch, entropy 0.01, output gain 5/3.
     pub fn high_level() -> Self {

@@ -1,5 +1,5 @@
 //! Low-level MAPPO skills on the simulator (`skill train --algo mappo`): the same observations,
-//! actions and rewards as local-MADDPG (SIM_MARL.md §7.7–7.10), one shared Gaussian actor for
+//! actions and rewards as local-MADDPG (docs/simulator.md#observation-and-action, #adversarial-attacks-health-rewards, #the-scripted-red-team, #flocking-reward), one shared Gaussian actor for
 //! the learning team, a centralised critic on `[o_i, mean_j o_j]` (the agent's observation and
 //! the mean observation of its alive teammates), whole-episode rollouts, one PPO update per
 //! round. The result is an ordinary skill file (deterministic actor = the tanh mean).

@@ -1,5 +1,5 @@
-//! Attack geometry, health, adversarial rewards and termination (SIM_MARL.md §7.8), and the
-//! scripted red team (§7.9).
+//! Attack geometry, health, adversarial rewards and termination (docs/simulator.md#adversarial-attacks-health-rewards), and the
+//! scripted red team (docs/simulator.md#the-scripted-red-team).
 
 use std::f64::consts::PI;
 
@@ -333,7 +333,7 @@ fn red_model_parses_and_rejects_unknown_names() {
     assert!(err.contains("red.model"), "{err}");
 }
 
-/// Symmetric sanity check (issue 11 item 1): green playing red's own rule (the scripted policy,
+/// Symmetric sanity check : green playing red's own rule (the scripted policy,
 /// clipped to the same actuator limit) against the paper red, from random intermixed starts,
 /// wins about as often as red. 200 seeds of 10 v 10 (50 v 50 would make the test slow in debug
 /// builds) until elimination or 500 steps. Identical rules include identical information:
@@ -411,7 +411,7 @@ fn health_is_observed_when_switched_on() {
     close(o[29], 20.1 / 80.0, "nearest enemy hp (red 2 at 1 m)");
     close(o[30], 1.0, "second enemy hp (red 3 at 2 m, full)");
     close(o[31], 0.0, "empty enemy slot");
-    // The first 28 values are the §7.7 layout: enemy slot 1 is red 2 at Δp = (1, 0).
+    // The first 28 values are the docs/simulator.md#observation-and-action layout: enemy slot 1 is red 2 at Δp = (1, 0).
     close(o[16], 1.0, "enemy 1 Δp_x");
     close(o[17], 0.0, "enemy 1 Δp_y");
 }

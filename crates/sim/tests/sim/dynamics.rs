@@ -1,4 +1,4 @@
-//! Hand-computed single steps of the physics (SIM_MARL.md §7.3, §7.4, §7.6).
+//! Hand-computed single steps of the physics (docs/simulator.md#one-step, #flocking-leaders).
 
 use skillgraph_sim::{flocking::default_leader_path, Boundary, Task, VelocityClip};
 
@@ -181,7 +181,7 @@ fn fixed_arena_leader_follows_the_path_loop() {
     }
     assert!(e.done());
     e.reset(1);
-    // Reset restarts the path (the ref kept its waypoint counter: SIM_MARL.md §7.5 quirk).
+    // Reset restarts the path (the ref kept its waypoint counter: docs/simulator.md#one-step quirk).
     assert_close(e.positions()[0].x, path[0][0], "restart");
 
     let mut long = skillgraph_sim::SimConfig::flocking(Boundary::Fixed, 6.0, 1.0, 0.0, 0.4, 3.0);

@@ -1,4 +1,4 @@
-//! Behaviour of the swarm simulator (SIM_MARL.md §7): hand-computed steps, attack geometry,
+//! Behaviour of the swarm simulator (docs/simulator.md): hand-computed steps, attack geometry,
 //! rewards, properties, scripted red, rendering. One test binary, one module per topic.
 
 mod adversarial;

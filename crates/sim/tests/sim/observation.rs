@@ -1,4 +1,4 @@
-//! Observation layout, padding and neighbour selection (SIM_MARL.md §7.7).
+//! Observation layout, padding and neighbour selection (docs/simulator.md#observation-and-action).
 
 use skillgraph_sim::{Boundary, NONE};
 

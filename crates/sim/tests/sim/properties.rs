@@ -39,7 +39,7 @@ fn configs() -> impl Strategy<Value = SimConfig> {
         )
 }
 
-/// How far past a spring wall a centre may get (a bounded overlap, §7.3 step 3).
+/// How far past a spring wall a centre may get (a bounded overlap, docs/simulator.md#one-step step 3).
 const WALL_SLACK: f64 = 0.25;
 
 fn check_state(e: &Env) -> Result<(), TestCaseError> {
@@ -148,7 +148,7 @@ fn different_seeds_give_different_starts() {
     assert_eq!(a.obs(), b.obs());
 }
 
-/// Contact forces by brute force over all pairs (SIM_MARL.md §7.3 step 2).
+/// Contact forces by brute force over all pairs (docs/simulator.md#one-step step 2).
 fn brute_force_contacts(e: &Env) -> Vec<skillgraph_sim::Vec2> {
     let cfg = e.config();
     let reach = 2.0 * cfg.radius;
@@ -273,7 +273,7 @@ fn positive_up_to(max: f64) -> impl Strategy<Value = f64> {
     (0.0..1.0f64).prop_map(move |u| max * (1.0 - u))
 }
 
-/// Targets inside the feature domains (issue 9 item 2): length ∈ (0, 100], speeds ∈ [0, 10]
+/// Targets inside the feature domains : length ∈ (0, 100], speeds ∈ [0, 10]
 /// with v_max > 0 and v_min ≤ v_max, n_o ∈ [1, 10], r_atta ∈ (0, 2], Δh ∈ (0, 10], flocking
 /// d_ref ∈ (0, 2], r_perc ∈ (0, 10]; both boundaries.
 fn domain_targets() -> impl Strategy<Value = (Vec<f64>, &'static str, Vec<f64>)> {

@@ -1,4 +1,4 @@
-//! Flocking rewards on hand-built 2–3 agent configurations equal SIM_MARL.md §7.10.
+//! Flocking rewards on hand-built 2–3 agent configurations equal docs/simulator.md#flocking-reward.
 
 use skillgraph_sim::{Boundary, Task};
 

@@ -1,4 +1,4 @@
-//! The three-stage demo world (SIM_MARL.md §7.11): leader paths, the encounter rule, stage
+//! The three-stage demo world (docs/scenario.md): leader paths, the encounter rule, stage
 //! transitions and what is carried across them.
 
 use skillgraph_sim::flocking::DEMO_PATH;
@@ -109,7 +109,7 @@ fn cases_scale_the_group_size_and_the_leader_speed() {
 }
 
 /// Zero actions in the flocking stages; in the fight green pursues (the scripted rule) and red
-/// follows §7.9.
+/// follows docs/simulator.md#the-scripted-red-team.
 fn step_once(s: &mut Scenario, green: &mut dyn FnMut(&[f32], &mut [f32])) -> Option<StageEnd> {
     let actions: Vec<Vec<f32>> = s
         .envs()

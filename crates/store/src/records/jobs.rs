@@ -1,4 +1,4 @@
-//! Refine jobs (SPEC §6): queued by a refine decision, held by a worker through a lease that
+//! Refine jobs (docs/service.md#refine-jobs-and-workers): queued by a refine decision, held by a worker through a lease that
 //! heartbeats extend, finished `succeeded` with the new skill, `failed` with the reason or
 //! `cancelled`.
 

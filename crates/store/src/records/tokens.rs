@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// What a token may do (SPEC §5): robot teams query, operators change the library and the graph,
+/// What a token may do (docs/service.md): robot teams query, operators change the library and the graph,
 /// workers run refine jobs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
