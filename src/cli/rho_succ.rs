@@ -57,7 +57,7 @@ pub struct RhoSuccArgs {
     /// Robots per group before the case's factor.
     #[arg(long, default_value_t = 50)]
     pub agents: usize,
-    /// Stage 3 length, steps (stages 1 and 2 keep the scenario's limits, 600 / 1500).
+    /// Stage 3 length, steps (stages 1 and 2 keep the scenario's limits, 600 / 500).
     #[arg(long, default_value_t = STAGE_LIMITS[2])]
     pub stage3_steps: u32,
     /// Add the relative mean velocity to the high-level observation (docs/training.md#mappo option).

@@ -217,17 +217,9 @@ fn load_actor(path: &str, cfg: &mut SimConfig) -> Result<crate::marl::policy::Po
         .map_err(|e| InputError::new(format!("--policy: cannot read {path}: {e}")))?;
     let actor = crate::marl::policy::Policy::from_safetensors(&bytes)
         .map_err(|e| InputError::new(format!("--policy: {path}: {e}")))?;
-    // Adversarial: health observed or not, as the skill was trained; checked below.
-    let _ = cfg.match_obs_dim(actor.obs_dim());
-    if actor.obs_dim() != cfg.obs_dim() || actor.act_dim() != crate::sim::ACT_DIM {
-        return Err(InputError::new(format!(
-            "--policy: {path} maps {} observations to {} actions, this simulator needs {} → {}",
-            actor.obs_dim(),
-            actor.act_dim(),
-            cfg.obs_dim(),
-            crate::sim::ACT_DIM
-        )));
-    }
+    // Adversarial: health observed or not, as the skill was trained.
+    crate::marl::skill::fit_simulator(cfg, actor.obs_dim(), actor.act_dim())
+        .map_err(|e| InputError::new(format!("--policy: {path} {e}")))?;
     Ok(actor)
 }
 

@@ -60,7 +60,7 @@ async fn a_decided_skill_without_weights_is_an_error_naming_it() {
     let app = spawn_paper_app().await;
     let options = Options::new(app.base.clone());
     let err = tokio::task::spawn_blocking(move || {
-        let mut client = ServiceClient::new(&options).unwrap();
+        let mut client = ServiceClient::new(&options.server, options.token.clone()).unwrap();
         client.load("floc_9_nowhere").unwrap_err().to_string()
     })
     .await

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context};
 use skillgraph_graph::schema::FeatureInput;
-use skillgraph_marl::policy::{blend, Policy};
+use skillgraph_marl::policy::{blend_learner_rows, Policy};
 use skillgraph_sim::render::{self, Frame};
 use skillgraph_sim::scenario::{Case, Scenario, ScenarioConfig, STAGE_LIMITS};
 use skillgraph_sim::{Env, RedModel};
@@ -58,7 +58,7 @@ impl Options {
 /// Runs every case over the seeds, printing each stage's query, decision and outcome, each case's
 /// summary and `rho_succ` lines to `out`; snapshots go to `options.out`.
 pub fn run_scenarios(options: &Options, out: &mut dyn Write) -> anyhow::Result<Report> {
-    let mut client = ServiceClient::new(options)?;
+    let mut client = ServiceClient::new(&options.server, options.token.clone())?;
     if let Some(dir) = &options.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
@@ -168,8 +168,8 @@ fn run_one(
             let actions = scenario
                 .envs()
                 .iter()
-                .map(|env| act(env, &members))
-                .collect::<anyhow::Result<Vec<_>>>()?;
+                .map(|env| blend_learner_rows(env, &members))
+                .collect::<Result<Vec<_>, _>>()?;
             let ended = scenario.step(&actions)?;
             if record_gif && (ended.is_some() || scenario.steps().1 % GIF_EVERY == 0) {
                 frames.push(scenario.frame());
@@ -207,21 +207,3 @@ fn run_one(
     Ok(RunReport { seed, stages })
 }
 
-/// Actions for every row of `env` (only its learner rows are filled): the members' blended
-/// action (`policy::blend`, as `/v1/act` computes it) on those rows' observations.
-fn act(env: &Env, members: &[(&Policy, f64)]) -> anyhow::Result<Vec<f32>> {
-    let mut actions = vec![0.0f32; env.n_agents() * 2];
-    let rows: Vec<usize> = (0..env.n_agents())
-        .filter(|&i| env.learner_mask()[i])
-        .collect();
-    if rows.is_empty() {
-        return Ok(actions);
-    }
-    let obs: Vec<f32> = rows.iter().flat_map(|&i| env.obs_row(i)).copied().collect();
-    let blended = blend(members, &obs)?;
-    for (k, &i) in rows.iter().enumerate() {
-        actions[2 * i] = blended[2 * k] as f32;
-        actions[2 * i + 1] = blended[2 * k + 1] as f32;
-    }
-    Ok(actions)
-}

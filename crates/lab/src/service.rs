@@ -10,8 +10,6 @@ use skillgraph_marl::policy::Policy;
 use skillgraph_wire::query::{QueryRequest, QueryResponse};
 use skillgraph_wire::{Client, ClientError};
 
-use crate::scenario::Options;
-
 /// How long one request may take.
 const TIMEOUT: Duration = Duration::from_secs(60);
 
@@ -22,7 +20,8 @@ pub struct ServiceClient {
 }
 
 impl ServiceClient {
-    pub fn new(options: &Options) -> anyhow::Result<Self> {
+    /// A client of the service at `server` (base URL), with an optional bearer token.
+    pub fn new(server: &str, token: Option<String>) -> anyhow::Result<Self> {
         let http = reqwest::Client::builder()
             .timeout(TIMEOUT)
             .build()
@@ -32,7 +31,7 @@ impl ServiceClient {
             .build()
             .context("starting the HTTP client's runtime")?;
         Ok(Self {
-            client: Client::new(http, &options.server, options.token.clone()),
+            client: Client::new(http, server, token),
             runtime,
             policies: HashMap::new(),
         })
