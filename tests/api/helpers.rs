@@ -209,17 +209,27 @@ fn init_logs() {
     });
 }
 
-/// Source files of the graph crate, hashed into the model cache key.
+/// Source files of the graph crate and of the network kernels and optimiser it trains with,
+/// hashed into the model cache key.
 fn graph_sources_digest() -> String {
-    let dir = root().join("crates/graph/src");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
+    fn walk(dir: &Path, files: &mut Vec<PathBuf>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(&path, files);
+            } else {
+                files.push(path);
+            }
+        }
+    }
+    let mut files = Vec::new();
+    for dir in ["crates/graph/src", "crates/nn/src"] {
+        walk(&root().join(dir), &mut files);
+    }
     files.sort();
     let mut h = Sha256::new();
     for f in files {
-        h.update(f.file_name().unwrap().as_encoded_bytes());
+        h.update(f.strip_prefix(root()).unwrap().as_os_str().as_encoded_bytes());
         h.update(std::fs::read(&f).unwrap());
     }
     hex::encode(h.finalize())

@@ -10,7 +10,7 @@ use skillgraph_graph::schema::FeatureInput;
 use skillgraph_marl::policy::{blend_learner_rows, Policy};
 use skillgraph_sim::render::{self, Frame};
 use skillgraph_sim::scenario::{Case, Scenario, ScenarioConfig, STAGE_LIMITS};
-use skillgraph_sim::{Env, RedModel};
+use skillgraph_sim::RedModel;
 use skillgraph_wire::query::QueryRequest;
 
 use crate::report::{describe, kind_name, summarise, CaseReport, Report, RunReport, StageReport};
