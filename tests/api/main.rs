@@ -13,6 +13,7 @@ mod library;
 mod limits;
 mod openapi;
 mod paper;
+mod readme;
 mod replicas;
 mod scenario;
 mod weights;
