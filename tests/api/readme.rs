@@ -102,9 +102,11 @@ async fn the_readme_curl_example_answers_as_the_readme_shows() {
     for (row, name) in ranking.iter().zip(&shown) {
         assert_eq!(row["skill"], *name, "ranking order");
     }
-    // The README gives a trimmed score on each row it shows.
-    for (row, score) in ranking.iter().zip(trimmed_numbers(&example.ranking, "score")) {
-        assert!(shows(score, &row["score"].to_string()), "score {score} vs {row}");
+    // The README's rows give their scores trimmed, the first rows the most.
+    for key in ["score", "env_score", "task_score"] {
+        for (row, shown) in ranking.iter().zip(trimmed_numbers(&example.ranking, key)) {
+            assert!(shows(shown, &row[key].to_string()), "{key} {shown} vs {row}");
+        }
     }
 
     let decision = &answer["decision"];
