@@ -7,8 +7,10 @@ use std::process::{Command, Output};
 use serde_json::{json, Value};
 use skillgraph::graph::{encoder::EncoderConfig, Library, TrainProtocol};
 use skillgraph::lab::refine::{episodes_to_threshold, moving_average};
+use skillgraph::marl::recipe::library_sim_config;
 use skillgraph::marl::train::{TrainConfig, Trainer};
-use skillgraph::sim::{Family, SimConfig};
+use skillgraph::registry::{Paths, Registry};
+use skillgraph::sim::Family;
 use tempfile::TempDir;
 
 const SKILLS: [&str; 4] = [
@@ -18,17 +20,24 @@ const SKILLS: [&str; 4] = [
     "adve_1_fixed",
 ];
 
-/// A library of [`SKILLS`] (untrained weights when `with_weights`) and a data directory holding
-/// a graph model trained on it with a protocol that takes well under a second.
+/// A library of [`SKILLS`] (untrained weights when `with_weights`) and a data directory whose
+/// database holds it, with a graph model trained on it with a protocol that takes well under a
+/// second as the active one.
 struct Fixture {
     _dir: TempDir,
     library: PathBuf,
     data: PathBuf,
 }
 
+/// A skill file with freshly initialised networks for the library simulator of its family.
 fn untrained_skill(name: &str, path: &Path) {
-    let sim = SimConfig::from_features(&[1.0, 6.0], "flocking", &[1.0, 0.0, 1.0, 3.0]).unwrap();
-    let mut config = TrainConfig::paper(Family::Flocking);
+    let (family, task) = if name.starts_with("adve_") {
+        (Family::Adversarial, &[1.0, 0.0, 1.0, 3.0, 0.8][..])
+    } else {
+        (Family::Flocking, &[1.0, 0.0, 1.0, 3.0][..])
+    };
+    let sim = library_sim_config(&[1.0, 6.0], family.name(), task).unwrap();
+    let mut config = TrainConfig::paper(family);
     config.buffer_capacity = config.maddpg.batch_size;
     let trainer = Trainer::new(sim, config).unwrap();
     let meta = json!({ "provenance": { "library": name } });
@@ -67,10 +76,11 @@ fn fixture(with_weights: bool) -> Fixture {
         early_stop: None,
         ..TrainProtocol::default()
     };
-    let model = skillgraph::graph::train::train(&lib, &protocol, &mut |_| {}).unwrap();
-    let model_dir = data.join("models").join(model.version());
-    std::fs::create_dir_all(&model_dir).unwrap();
-    model.save(&model_dir.join("model.safetensors")).unwrap();
+    let paths = Paths {
+        library: library.clone(),
+        data: data.clone(),
+    };
+    Registry::open(&paths).unwrap().train(&protocol).unwrap();
     Fixture {
         _dir: dir,
         library,

@@ -41,7 +41,8 @@ pub fn episodes_to_threshold(smoothed: &[(f64, f64)], threshold: f64) -> Option<
         .map(|p| p.0 as usize)
 }
 
-/// The skill the graph ranks first for the query, its score and its weights file.
+/// The skill the graph ranks first for the query among the skills of its family (a base of
+/// another family cannot act in the target's simulator), its score and its weights file.
 #[derive(Clone, Debug)]
 pub struct Base {
     pub skill: String,
@@ -49,7 +50,8 @@ pub struct Base {
     pub path: PathBuf,
 }
 
-/// The top-scoring skill of `model` for `query`, whose weights must lie in `library_dir`.
+/// The top-scoring skill of `model` for `query` among the skills of `query.family`, whose weights
+/// must lie in `library_dir`.
 pub fn top_skill(
     model: &GraphModel,
     library: &Library,
@@ -59,7 +61,18 @@ pub fn top_skill(
     let result = model
         .query(query, &DecisionConfig::default())
         .map_err(graph_error)?;
-    let top = result.ranking.first().context("the graph ranks no skill")?;
+    let of_family = |skill: &str| {
+        let task = library.skill(skill).map(|s| s.task.as_str());
+        library
+            .tasks
+            .iter()
+            .any(|t| Some(t.name.as_str()) == task && t.family == query.family)
+    };
+    let top = result
+        .ranking
+        .iter()
+        .find(|r| of_family(&r.skill))
+        .with_context(|| format!("the graph ranks no skill of family {}", query.family))?;
     let weights = library
         .skill(&top.skill)
         .and_then(|s| s.weights.as_ref())
