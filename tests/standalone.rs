@@ -21,7 +21,7 @@ const ROOTS: [&str; 11] = [
 ];
 
 /// Directories never walked: build output, virtual environments, VCS data.
-const SKIPPED_DIRS: [&str; 4] = ["target", ".venv", ".git", "node_modules"];
+const SKIPPED_DIRS: [&str; 5] = ["target", ".venv", ".git", "node_modules", "__pycache__"];
 
 /// Text files by extension; files without one (`Dockerfile`, `.ci/run`) are read too.
 const TEXT_EXTENSIONS: [&str; 14] = [
@@ -47,7 +47,9 @@ fn is_text(path: &Path) -> bool {
 fn walk(path: &Path, out: &mut Vec<PathBuf>) {
     if path.is_dir() {
         let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        if SKIPPED_DIRS.contains(&name) {
+        // Build outputs, and virtual environments made by CI or by hand (any folder with a
+        // `pyvenv.cfg`, whatever its name): installed packages, not the project's files.
+        if SKIPPED_DIRS.contains(&name) || path.join("pyvenv.cfg").is_file() {
             return;
         }
         let mut entries: Vec<PathBuf> = fs::read_dir(path)
