@@ -63,6 +63,7 @@ class SwarmParallelEnv(ParallelEnv[str, Obs, Action]):
         max_steps: Optional[int] = None,
         red: Optional[str] = None,
         render_mode: Optional[str] = None,
+        observe_health: bool = False,
     ) -> None:
         if render_mode not in (None, "rgb_array", "human"):
             raise ValueError(
@@ -77,7 +78,9 @@ class SwarmParallelEnv(ParallelEnv[str, Obs, Action]):
             )
         self.render_mode = render_mode
         family, env_values, task_values = _config_args(family, environment, task)
-        self.sim = _native.Env(family, env_values, task_values, n_agents, max_steps, red)
+        self.sim = _native.Env(
+            family, env_values, task_values, n_agents, max_steps, red, observe_health
+        )
         first = self.sim.n_leaders
         count = self.sim.n_green - first
         self.possible_agents = [f"agent_{i}" for i in range(count)]
@@ -176,6 +179,7 @@ def parallel_env(
     max_steps: Optional[int] = None,
     red: Optional[str] = None,
     render_mode: Optional[str] = None,
+    observe_health: bool = False,
 ) -> SwarmParallelEnv:
     """A PettingZoo ``ParallelEnv`` of the simulator.
 
@@ -183,9 +187,12 @@ def parallel_env(
     features (flocking ``v_max, v_min, d_ref, r_perc``; adversarial ``v_max, v_min, delta_h, n_o,
     r_atta``), each positional, by name or as the command line's text; ``n_agents`` is N
     (flocking) or each team's size (adversarial), ``max_steps`` the episode length (default 200),
-    ``red`` the scripted red rule (``paper`` or ``reference``). Bad values raise ``ValueError``
-    naming the field."""
-    return SwarmParallelEnv(family, environment, task, n_agents, max_steps, red, render_mode)
+    ``red`` the scripted red rule (``paper`` or ``reference``), ``observe_health`` adds each
+    adversarial agent's health to its observation (32 values instead of 28: the library's fight
+    skills are trained so). Bad values raise ``ValueError`` naming the field."""
+    return SwarmParallelEnv(
+        family, environment, task, n_agents, max_steps, red, render_mode, observe_health
+    )
 
 
 class BatchEnv:
@@ -203,10 +210,19 @@ class BatchEnv:
         max_steps: Optional[int] = None,
         red: Optional[str] = None,
         auto_reset: bool = True,
+        observe_health: bool = False,
     ) -> None:
         family, env_values, task_values = _config_args(family, environment, task)
         self.native = _native.BatchEnv(
-            n_envs, family, env_values, task_values, n_agents, max_steps, red, auto_reset
+            n_envs,
+            family,
+            env_values,
+            task_values,
+            n_agents,
+            max_steps,
+            red,
+            auto_reset,
+            observe_health,
         )
         self.n_envs = self.native.n_envs
         self.n_agents = self.native.n_agents

@@ -121,12 +121,14 @@ def test_seeded_episode_equals_skillgraph_sim_run(binary) -> None:
     )
 
 
-@pytest.mark.xfail(reason="the shipped adversarial skills observe health (32 values); parallel_env has no option for it yet", strict=True)
 def test_adversarial_episode_equals_skillgraph_sim_run(binary) -> None:
     path = SKILLS / "adve_1_fixed.safetensors"
     skill = skills.load(path)
     env_vec, task_vec = skill.meta["env"], skill.meta["task"]
-    env = parallel_env("adversarial", env_vec, task_vec, n_agents=10, max_steps=150)
+    # The shipped fight skills observe health; `sim run` matches it to the skill as well.
+    env = parallel_env(
+        "adversarial", env_vec, task_vec, n_agents=10, max_steps=150, observe_health=True
+    )
     assert env.sim.obs_dim == skill.obs_dim
     env.reset(seed=3)
     while env.agents:
@@ -210,6 +212,7 @@ def test_features_by_position_by_name_and_as_text() -> None:
         (dict(max_steps=0), "max_steps"),
         (dict(family="adversarial", task=(1, 0, 0.2, 1, 0.3), red="blue"), "red"),
         (dict(render_mode="ascii"), "render_mode"),
+        (dict(observe_health=True), "observe_health"),
     ],
 )
 def test_bad_values_raise_value_error_naming_the_field(kwargs: dict, field: str) -> None:

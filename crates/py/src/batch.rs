@@ -50,7 +50,7 @@ impl BatchEnv {
 #[pymethods]
 impl BatchEnv {
     #[new]
-    #[pyo3(signature = (n_envs, family, environment, task, n_agents=None, max_steps=None, red=None, auto_reset=true))]
+    #[pyo3(signature = (n_envs, family, environment, task, n_agents=None, max_steps=None, red=None, auto_reset=true, observe_health=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         n_envs: usize,
@@ -61,11 +61,20 @@ impl BatchEnv {
         max_steps: Option<u32>,
         red: Option<&str>,
         auto_reset: bool,
+        observe_health: bool,
     ) -> PyResult<Self> {
         if n_envs == 0 {
             return Err(PyValueError::new_err("n_envs: must be at least 1"));
         }
-        let cfg = spec::config(family, environment, task, n_agents, max_steps, red)?;
+        let cfg = spec::config(
+            family,
+            environment,
+            task,
+            n_agents,
+            max_steps,
+            red,
+            observe_health,
+        )?;
         let inner = skillgraph_sim::BatchEnv::new(cfg, n_envs).map_err(spec::value_error)?;
         let env = inner.env(0);
         let first = env.n_leaders();

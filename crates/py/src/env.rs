@@ -52,7 +52,7 @@ pub fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, P
 #[pymethods]
 impl Env {
     #[new]
-    #[pyo3(signature = (family, environment, task, n_agents=None, max_steps=None, red=None))]
+    #[pyo3(signature = (family, environment, task, n_agents=None, max_steps=None, red=None, observe_health=false))]
     fn new(
         family: &str,
         environment: Vec<EnvValue>,
@@ -60,8 +60,17 @@ impl Env {
         n_agents: Option<usize>,
         max_steps: Option<u32>,
         red: Option<&str>,
+        observe_health: bool,
     ) -> PyResult<Self> {
-        let cfg = spec::config(family, environment, task, n_agents, max_steps, red)?;
+        let cfg = spec::config(
+            family,
+            environment,
+            task,
+            n_agents,
+            max_steps,
+            red,
+            observe_health,
+        )?;
         let inner = skillgraph_sim::Env::new(cfg).map_err(spec::value_error)?;
         Ok(Self { inner })
     }

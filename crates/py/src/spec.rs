@@ -57,6 +57,7 @@ pub fn config(
     n_agents: Option<usize>,
     max_steps: Option<u32>,
     red: Option<&str>,
+    observe_health: bool,
 ) -> PyResult<SimConfig> {
     let env = environment
         .into_iter()
@@ -94,6 +95,16 @@ pub fn config(
             other => value_error(other),
         })?;
         cfg.set_red_model(model);
+    }
+    if observe_health {
+        match &mut cfg.task {
+            Task::Adversarial(a) => a.observe_health = true,
+            Task::Flocking(_) => {
+                return Err(PyValueError::new_err(
+                    "observe_health: only adversarial agents have health to observe",
+                ))
+            }
+        }
     }
     cfg.validate().map_err(value_error)?;
     Ok(cfg)
