@@ -69,7 +69,8 @@ impl Registry {
     pub fn train(&self, cfg: &TrainProtocol) -> anyhow::Result<GraphModel> {
         let library = self.library()?;
         let model = train_with_progress(&library, cfg)?;
-        self.runtime.block_on(self.service.add_model(model.clone()))?;
+        self.runtime
+            .block_on(self.service.add_model(model.clone()))?;
         let q = model.quality();
         let s = &model.meta().stats;
         eprintln!(
@@ -104,7 +105,9 @@ impl Registry {
             library.skills.len(),
             library.fingerprint()
         );
-        eprintln!("no trained graph model for the current library; training one (default protocol)");
+        eprintln!(
+            "no trained graph model for the current library; training one (default protocol)"
+        );
         self.train(&TrainProtocol::default())
     }
 }

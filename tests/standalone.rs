@@ -31,8 +31,10 @@ const TEXT_EXTENSIONS: [&str; 14] = [
 /// Migrations already released: sqlx stores each applied migration's checksum and refuses to
 /// start on a database whose migration file has changed since, so their comments stay as they
 /// are. Every later migration is checked.
-const RELEASED_MIGRATIONS: [&str; 2] =
-    ["migrations/sqlite/0001_init.sql", "migrations/sqlite/0002_hardening.sql"];
+const RELEASED_MIGRATIONS: [&str; 2] = [
+    "migrations/sqlite/0001_init.sql",
+    "migrations/sqlite/0002_hardening.sql",
+];
 
 /// Names of notes that only existed outside the repository.
 const NOTE_NAMES: [&str; 4] = ["SPEC.md", "SIM_MARL.md", "SPEC §", "SIM_MARL §"];

@@ -11,10 +11,10 @@ use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 
-use crate::registry::{Paths, Registry};
 use crate::graph::manifest::{ClassValue, SkillEntry, TaskClass};
 use crate::graph::train::{train, train_warm};
 use crate::graph::{DecisionConfig, GraphModel, Library, Query, TrainProtocol};
+use crate::registry::{Paths, Registry};
 
 #[derive(Debug, clap::Args)]
 pub struct GraphBenchArgs {

@@ -10,9 +10,11 @@ use crate::graph::curve::plot_curve;
 use crate::graph::decision::DecisionKind;
 use crate::graph::encoder::Activation;
 use crate::graph::model::SHIPPED_MODEL_FILE;
-use crate::graph::{DecisionConfig, FeatureInput, GraphError, LossPreset, Query, QueryResult, TrainProtocol};
-pub use crate::registry::{model_for, Paths};
+use crate::graph::{
+    DecisionConfig, FeatureInput, GraphError, LossPreset, Query, QueryResult, TrainProtocol,
+};
 use crate::registry::Registry;
+pub use crate::registry::{model_for, Paths};
 
 #[derive(Debug, Subcommand)]
 pub enum GraphCommand {

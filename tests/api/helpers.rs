@@ -229,7 +229,12 @@ fn graph_sources_digest() -> String {
     files.sort();
     let mut h = Sha256::new();
     for f in files {
-        h.update(f.strip_prefix(root()).unwrap().as_os_str().as_encoded_bytes());
+        h.update(
+            f.strip_prefix(root())
+                .unwrap()
+                .as_os_str()
+                .as_encoded_bytes(),
+        );
         h.update(std::fs::read(&f).unwrap());
     }
     hex::encode(h.finalize())

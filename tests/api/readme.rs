@@ -11,7 +11,10 @@ fn fenced_blocks(markdown: &str) -> Vec<(&str, String)> {
     let mut lines = markdown.lines();
     while let Some(line) = lines.next() {
         if let Some(info) = line.strip_prefix("```") {
-            let body: Vec<&str> = lines.by_ref().take_while(|l| !l.starts_with("```")).collect();
+            let body: Vec<&str> = lines
+                .by_ref()
+                .take_while(|l| !l.starts_with("```"))
+                .collect();
             blocks.push((info.trim(), body.join("\n")));
         }
     }
@@ -20,8 +23,13 @@ fn fenced_blocks(markdown: &str) -> Vec<(&str, String)> {
 
 /// The `-d '…'` argument of a shell `curl` command.
 fn curl_body(command: &str) -> &str {
-    let start = command.find("-d '").expect("the curl command has a -d '…' body") + 4;
-    let len = command[start..].find('\'').expect("the body's closing quote");
+    let start = command
+        .find("-d '")
+        .expect("the curl command has a -d '…' body")
+        + 4;
+    let len = command[start..]
+        .find('\'')
+        .expect("the body's closing quote");
     &command[start..start + len]
 }
 
@@ -51,8 +59,13 @@ fn readme_example() -> Example {
         .position(|(info, body)| *info == "sh" && body.contains("curl"))
         .expect("a ```sh block with a curl command");
     let body = serde_json::from_str(curl_body(&blocks[at].1)).expect("the curl body is JSON");
-    let answer = &blocks.get(at + 1).expect("the trimmed answer after the curl block").1;
-    let split = answer.find("\"decision\"").expect("the answer shows the decision");
+    let answer = &blocks
+        .get(at + 1)
+        .expect("the trimmed answer after the curl block")
+        .1;
+    let split = answer
+        .find("\"decision\"")
+        .expect("the answer shows the decision");
     Example {
         body,
         ranking: answer[..split].to_string(),
@@ -93,24 +106,36 @@ async fn the_readme_curl_example_answers_as_the_readme_shows() {
     // Shown when the test fails, to update the README from.
     eprintln!("{}", serde_json::to_string_pretty(&answer).unwrap());
     for shown in string_values(&example.ranking, "model_version") {
-        assert!(shows(shown, answer["model_version"].as_str().unwrap()), "model version");
+        assert!(
+            shows(shown, answer["model_version"].as_str().unwrap()),
+            "model version"
+        );
     }
 
     let ranking = answer["ranking"].as_array().unwrap();
     let shown = string_values(&example.ranking, "skill");
-    assert!(!shown.is_empty(), "the README shows the ranking's first rows");
+    assert!(
+        !shown.is_empty(),
+        "the README shows the ranking's first rows"
+    );
     for (row, name) in ranking.iter().zip(&shown) {
         assert_eq!(row["skill"], *name, "ranking order");
     }
     // The README's rows give their scores trimmed, the first rows the most.
     for key in ["score", "env_score", "task_score"] {
         for (row, shown) in ranking.iter().zip(trimmed_numbers(&example.ranking, key)) {
-            assert!(shows(shown, &row[key].to_string()), "{key} {shown} vs {row}");
+            assert!(
+                shows(shown, &row[key].to_string()),
+                "{key} {shown} vs {row}"
+            );
         }
     }
 
     let decision = &answer["decision"];
-    assert_eq!(decision["kind"], string_values(&example.decision, "kind")[0]);
+    assert_eq!(
+        decision["kind"],
+        string_values(&example.decision, "kind")[0]
+    );
     let members: Vec<&str> = decision["skills"]
         .as_array()
         .unwrap()
@@ -118,10 +143,17 @@ async fn the_readme_curl_example_answers_as_the_readme_shows() {
         .map(|m| m["skill"].as_str().unwrap())
         .collect();
     assert_eq!(members, string_values(&example.decision, "skill"));
-    assert_eq!(decision["base"], string_values(&example.decision, "base")[0]);
+    assert_eq!(
+        decision["base"],
+        string_values(&example.decision, "base")[0]
+    );
     let reason = string_values(&example.decision, "reason")[0];
     let real = decision["reason"].as_str().unwrap();
-    assert_eq!(reason.split(' ').count(), real.split(' ').count(), "{real:?} vs {reason:?}");
+    assert_eq!(
+        reason.split(' ').count(),
+        real.split(' ').count(),
+        "{real:?} vs {reason:?}"
+    );
     for (shown, word) in reason.split(' ').zip(real.split(' ')) {
         assert!(shows(shown, word), "reason {real:?} vs {reason:?}");
     }

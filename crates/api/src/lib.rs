@@ -39,8 +39,8 @@ use utoipa_axum::routes;
 
 pub use server::{Server, ServerError};
 
-use skillgraph_service::Service;
 use problem::{ApiError, PROBLEM_JSON};
+use skillgraph_service::Service;
 
 /// Header carrying the request id (generated when the client sends none).
 pub const REQUEST_ID_HEADER: &str = "x-request-id";

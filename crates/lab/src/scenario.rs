@@ -206,4 +206,3 @@ fn run_one(
     }
     Ok(RunReport { seed, stages })
 }
-

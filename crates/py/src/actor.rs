@@ -95,7 +95,8 @@ impl Actor {
         let rows = obs.shape()[0];
         let flat = observations(&obs, self.policy.obs_dim())?;
         let out = py.detach(|| self.policy.act(flat)).map_err(value_error)?;
-        let out = Array2::from_shape_vec((rows, self.policy.act_dim()), out).expect("rows × act_dim");
+        let out =
+            Array2::from_shape_vec((rows, self.policy.act_dim()), out).expect("rows × act_dim");
         Ok(out.into_pyarray(py))
     }
 }

@@ -159,13 +159,23 @@ impl Env {
 
     /// Positions, rows × 2, m.
     fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let flat: Vec<f64> = self.inner.positions().iter().flat_map(|p| [p.x, p.y]).collect();
+        let flat: Vec<f64> = self
+            .inner
+            .positions()
+            .iter()
+            .flat_map(|p| [p.x, p.y])
+            .collect();
         rows(&flat, 2).into_pyarray(py)
     }
 
     /// Velocities, rows × 2, m/s.
     fn velocities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let flat: Vec<f64> = self.inner.velocities().iter().flat_map(|v| [v.x, v.y]).collect();
+        let flat: Vec<f64> = self
+            .inner
+            .velocities()
+            .iter()
+            .flat_map(|v| [v.x, v.y])
+            .collect();
         rows(&flat, 2).into_pyarray(py)
     }
 

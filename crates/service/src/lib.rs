@@ -20,8 +20,8 @@ use tokio::sync::Notify;
 pub use error::ServiceError;
 
 use crate::config::Config;
-use skillgraph_store::Store;
 use models::ModelRegistry;
+use skillgraph_store::Store;
 use training::{Training, Trigger};
 
 /// The running service: configuration, database, active model and training state.
@@ -119,7 +119,8 @@ impl Service {
                 }
             };
             let outcome = async {
-                skillgraph_store::runs::fail(&mut tx, id, training::INTERRUPTED_BY_SHUTDOWN).await?;
+                skillgraph_store::runs::fail(&mut tx, id, training::INTERRUPTED_BY_SHUTDOWN)
+                    .await?;
                 skillgraph_store::commit(tx).await
             };
             if let Err(e) = outcome.await {

@@ -27,8 +27,8 @@ use axum::{Extension, Router};
 use maud::{html, Markup};
 
 use super::AppState;
-use skillgraph_service::ServiceError;
 pub use auth::COOKIE;
+use skillgraph_service::ServiceError;
 
 /// Where the console lives.
 pub const BASE: &str = "/ui";

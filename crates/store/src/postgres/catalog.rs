@@ -4,12 +4,12 @@ use skillgraph_graph::manifest::{EnvClass, SkillEntry, TaskClass};
 use skillgraph_graph::Schema;
 use sqlx::PgConnection;
 
+use crate::error::StoreError;
 use crate::rows::catalog::{
     self as rows, EnvClassRow, SkillRow, TaskClassRow, ACTIVE_SKILLS, ENV_CLASSES, SCHEMA,
     TASK_CLASSES,
 };
 use crate::rows::to_json;
-use crate::error::StoreError;
 
 pub async fn schema(conn: &mut PgConnection) -> Result<Option<Schema>, StoreError> {
     let row: Option<(String,)> = sqlx::query_as(SCHEMA).fetch_optional(conn).await?;

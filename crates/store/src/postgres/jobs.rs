@@ -5,10 +5,10 @@
 use sqlx::PgConnection;
 
 use super::NOW;
+use crate::error::StoreError;
 use crate::records::jobs::{JobRecord, JobStatus, NewJob};
 use crate::rows::jobs::{effective, record, select, select_effective, Row};
 use crate::rows::{page, to_json};
-use crate::error::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, job: &NewJob<'_>) -> Result<i64, StoreError> {
     let (status, error) = job.initial_state();

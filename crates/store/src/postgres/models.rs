@@ -4,10 +4,10 @@
 use sqlx::PgConnection;
 
 use super::ACTIVATION_CHANNEL;
+use crate::error::StoreError;
 use crate::records::models::{ModelRecord, NewModel};
 use crate::rows::models::{record, Row, SELECT};
 use crate::rows::page;
-use crate::error::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, model: &NewModel<'_>) -> Result<(), StoreError> {
     sqlx::query(

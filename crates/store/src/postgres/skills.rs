@@ -3,10 +3,10 @@
 
 use sqlx::{PgConnection, Postgres};
 
+use crate::error::StoreError;
 use crate::records::skills::{NewSkill, SkillFilter, SkillRecord};
 use crate::rows::page;
 use crate::rows::skills::{count_query, page_query, record, Row, SELECT};
-use crate::error::StoreError;
 
 pub async fn insert(conn: &mut PgConnection, skill: &NewSkill<'_>) -> Result<(), StoreError> {
     if let Some((sha, bytes)) = skill.weights {

@@ -4,8 +4,8 @@
 use skillgraph_graph::manifest::{EnvClass, SkillEntry, TaskClass};
 use skillgraph_graph::{Library, Schema};
 
-use crate::rows::json;
 use crate::error::StoreError;
+use crate::rows::json;
 
 pub const SCHEMA: &str = "SELECT body FROM feature_schema WHERE id = 1";
 pub const ENV_CLASSES: &str = "SELECT name, features FROM env_classes ORDER BY id";

@@ -1,9 +1,9 @@
 //! The `jobs` columns and their record. Both dialects read the same effective rows (an expired
 //! lease reads as the next expiry will leave it); only the clock expression differs.
 
+use crate::error::StoreError;
 use crate::records::jobs::{JobRecord, JobStatus};
 use crate::rows::json;
-use crate::error::StoreError;
 
 pub type Row = (
     i64,

@@ -1,8 +1,8 @@
 //! The `graph_models` columns (with whether the version is the active one) and their record.
 
+use crate::error::StoreError;
 use crate::records::models::ModelRecord;
 use crate::rows::json;
-use crate::error::StoreError;
 
 pub type Row = (String, String, i64, String, Option<i64>, String, bool);
 

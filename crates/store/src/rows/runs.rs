@@ -1,8 +1,8 @@
 //! The `training_runs` columns and their record.
 
+use crate::error::StoreError;
 use crate::records::runs::{RunRecord, RunStatus};
 use crate::rows::json;
-use crate::error::StoreError;
 
 pub type Row = (
     i64,

@@ -3,9 +3,9 @@
 
 use sqlx::{Database, Encode, QueryBuilder, Type};
 
+use crate::error::StoreError;
 use crate::records::skills::{SkillFilter, SkillRecord, SkillStatus, WeightsRef};
 use crate::rows::json;
-use crate::error::StoreError;
 
 pub type Row = (
     String,

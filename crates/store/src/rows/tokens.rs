@@ -1,7 +1,7 @@
 //! The `api_tokens` columns and their record.
 
-use crate::records::tokens::{Role, TokenRecord};
 use crate::error::StoreError;
+use crate::records::tokens::{Role, TokenRecord};
 
 pub type Row = (i64, String, String, String, Option<String>);
 

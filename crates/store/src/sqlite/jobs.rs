@@ -4,10 +4,10 @@
 use sqlx::SqliteConnection;
 
 use super::NOW;
+use crate::error::StoreError;
 use crate::records::jobs::{JobRecord, JobStatus, NewJob};
 use crate::rows::jobs::{effective, record, select, select_effective, Row};
 use crate::rows::{page, to_json};
-use crate::error::StoreError;
 
 pub async fn insert(conn: &mut SqliteConnection, job: &NewJob<'_>) -> Result<i64, StoreError> {
     let (status, error) = job.initial_state();

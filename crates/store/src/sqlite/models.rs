@@ -2,10 +2,10 @@
 
 use sqlx::SqliteConnection;
 
+use crate::error::StoreError;
 use crate::records::models::{ModelRecord, NewModel};
 use crate::rows::models::{record, Row, SELECT};
 use crate::rows::page;
-use crate::error::StoreError;
 
 pub async fn insert(conn: &mut SqliteConnection, model: &NewModel<'_>) -> Result<(), StoreError> {
     sqlx::query(

@@ -2,10 +2,10 @@
 
 use sqlx::SqliteConnection;
 
+use crate::error::StoreError;
 use crate::records::runs::{NewRun, RunRecord};
 use crate::rows::page;
 use crate::rows::runs::{record, Row, SELECT};
-use crate::error::StoreError;
 
 pub async fn insert(conn: &mut SqliteConnection, run: &NewRun<'_>) -> Result<i64, StoreError> {
     let done = sqlx::query(

@@ -2,9 +2,9 @@
 
 use sqlx::SqliteConnection;
 
+use crate::error::StoreError;
 use crate::records::tokens::{Role, TokenRecord};
 use crate::rows::tokens::{record, role, Row, LIST};
-use crate::error::StoreError;
 
 pub async fn insert(
     conn: &mut SqliteConnection,
