@@ -64,11 +64,18 @@ impl Registry {
         (model.meta().library_fingerprint == library.fingerprint()).then(|| (*model).clone())
     }
 
-    /// Trains a model on the stored library (progress on stderr), stores it and makes it the
-    /// active version.
-    pub fn train(&self, cfg: &TrainProtocol) -> anyhow::Result<GraphModel> {
+    /// Trains a model on the stored library (progress on stderr), writes it to each of `exports`
+    /// (safetensors files), then stores it and makes it the active version; a file that cannot be
+    /// written stops before the activation.
+    pub fn train(&self, cfg: &TrainProtocol, exports: &[PathBuf]) -> anyhow::Result<GraphModel> {
         let library = self.library()?;
         let model = train_with_progress(&library, cfg)?;
+        for path in exports {
+            model
+                .save(path)
+                .with_context(|| format!("writing the model to {}", path.display()))?;
+            eprintln!("model written to {}", path.display());
+        }
         self.runtime
             .block_on(self.service.add_model(model.clone()))?;
         let q = model.quality();
@@ -108,7 +115,7 @@ impl Registry {
         eprintln!(
             "no trained graph model for the current library; training one (default protocol)"
         );
-        self.train(&TrainProtocol::default())
+        self.train(&TrainProtocol::default(), &[])
     }
 }
 

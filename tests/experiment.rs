@@ -80,7 +80,10 @@ fn fixture(with_weights: bool) -> Fixture {
         library: library.clone(),
         data: data.clone(),
     };
-    Registry::open(&paths).unwrap().train(&protocol).unwrap();
+    Registry::open(&paths)
+        .unwrap()
+        .train(&protocol, &[])
+        .unwrap();
     Fixture {
         _dir: dir,
         library,

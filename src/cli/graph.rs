@@ -218,12 +218,9 @@ pub fn run(command: GraphCommand) -> anyhow::Result<()> {
             ship,
             out,
         } => {
-            let model = Registry::open(&paths)?.train(&protocol.config())?;
             let shipped = ship.then(|| paths.library.join(SHIPPED_MODEL_FILE));
-            for path in shipped.iter().chain(out.iter()) {
-                model.save(path)?;
-                eprintln!("model written to {}", path.display());
-            }
+            let exports: Vec<PathBuf> = shipped.into_iter().chain(out).collect();
+            let model = Registry::open(&paths)?.train(&protocol.config(), &exports)?;
             println!("{}", model.version());
             Ok(())
         }
