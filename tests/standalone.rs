@@ -1,6 +1,7 @@
 //! The repository stands alone: no source file, doc or script cites a design note that is not in
 //! the repository, its section numbers, or an issue-tracker number. Definitions live in `docs/`
-//! (`model.md`, `simulator.md`, `training.md`) and the paper; cite those instead.
+//! (`model.md`, `simulator.md`, `training.md`) and the paper; cite those instead. The performance
+//! table stands on its records too.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -181,4 +182,24 @@ fn no_file_cites_notes_or_tracker_numbers_outside_the_repository() {
         found.len(),
         found.join("\n")
     );
+}
+
+/// The performance table and the README's headline figures are what their rows and the recorded
+/// bench output give (`bench table`).
+#[test]
+fn the_performance_table_matches_its_records() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let docs = skillgraph::bench::table::regenerate(
+        &root.join("docs/performance"),
+        &root.join("docs/performance.md"),
+        &root.join("README.md"),
+    )
+    .expect("the table's rows and records read");
+    for doc in docs {
+        assert!(
+            doc.current == doc.fresh,
+            "{} is not what docs/performance/records give: run `skillgraph bench table`",
+            doc.path.display()
+        );
+    }
 }

@@ -8,6 +8,7 @@ pub mod retrain;
 pub mod scale;
 pub mod sim;
 pub mod soak;
+pub mod table;
 
 use std::path::Path;
 use std::process::Command;
@@ -36,6 +37,9 @@ pub enum BenchCommand {
     /// Replicas on one PostgreSQL: query throughput of 1 vs N replicas, time from an activation
     /// to every replica, latency of the database paths on SQLite vs PostgreSQL.
     Scale(scale::ScaleArgs),
+    /// Writes the table of measured figures in docs/performance.md from the recorded bench
+    /// output (docs/performance/records, saved by scripts/record-bench.sh); --check compares.
+    Table(table::TableArgs),
 }
 
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
@@ -48,6 +52,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Soak(args) => soak::run(args),
         BenchCommand::Crash(args) => crash::run(args),
         BenchCommand::Scale(args) => scale::run(args),
+        BenchCommand::Table(args) => table::run(args),
     }
 }
 

@@ -82,7 +82,7 @@ pub fn curve_csv(curve: &[CurvePoint]) -> String {
 
 /// Plots the loss curve (log scale) into a PNG.
 pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), GraphError> {
-    use skillgraph_plot::{line_chart, Series};
+    use skillgraph_plot::{Chart, Series};
     let pick = |f: fn(&Losses) -> f64| -> Vec<(f64, f64)> {
         curve
             .iter()
@@ -106,15 +106,14 @@ pub fn plot_curve(curve: &[CurvePoint], path: &std::path::Path) -> Result<(), Gr
     ];
     let series: Vec<Series> = named
         .iter()
-        .map(|(name, points)| Series { name, points })
+        .map(|(name, points)| Series::new(name, points))
         .collect();
-    line_chart(
-        path,
-        "skill-graph training loss",
+    Chart::new(
+        "skill-graph training loss, by term",
         "iteration",
-        "loss",
-        &series,
-        true,
+        "loss (log scale)",
     )
+    .log_y()
+    .draw(path, &series)
     .map_err(|e| GraphError::Model(e.to_string()))
 }

@@ -10,7 +10,7 @@ use skillgraph_graph::{DecisionConfig, GraphModel, Library, Query};
 use skillgraph_marl::refine::{fine_tune, train_from_scratch, RefineSpec, Refined};
 use skillgraph_marl::train::RoundLog;
 use skillgraph_marl::MarlError;
-use skillgraph_plot::{line_chart, Series};
+use skillgraph_plot::{style, Chart, Dash, Series};
 use skillgraph_sim::Family;
 
 use crate::{graph_error, InputError};
@@ -203,28 +203,20 @@ pub fn run(
     let refine_name = format!("refined from {} (moving average {window})", base.skill);
     let scratch_name = format!("from scratch (moving average {window})");
     let series = [
-        Series {
-            name: &refine_name,
-            points: &refine_smooth,
-        },
-        Series {
-            name: &scratch_name,
-            points: &scratch_smooth,
-        },
-        Series {
-            name: "threshold: final from-scratch reward",
-            points: &line,
-        },
+        Series::new(&refine_name, &refine_smooth).color(style::color(0)),
+        Series::new(&scratch_name, &scratch_smooth).color(style::color(1)),
+        Series::new("threshold: final from-scratch reward", &line)
+            .color(style::GREY)
+            .dash(Dash::Dashed),
     ];
-    let title = format!("refine vs scratch: env {env} / {family} {task}");
-    line_chart(
-        &png,
-        &title,
-        "episode",
-        "episode reward (per-step mean)",
-        &series,
-        false,
-    )?;
+    let title = format!("refine vs from scratch: env {env} / {family} {task}");
+    let subtitle = format!(
+        "both runs: {episodes} episodes, training seed {}",
+        spec.seed
+    );
+    Chart::new(&title, "episode", "episode reward (per-step mean)")
+        .subtitle(&subtitle)
+        .draw(&png, &series)?;
     let summary = json!({
         "query": { "env": env, "family": family.name(), "task": task },
         "base": { "skill": base.skill, "score": base.score, "weights": base.path },

@@ -142,7 +142,7 @@ fn run_one(
                 .collect::<Vec<_>>()
                 .join(" + "),
             expected(stage).join(" + "),
-            if success { "success" } else { "failure" }
+            if success { "the expected answer" } else { "not the expected answer" }
         )?;
         for (skill, _) in &skills {
             client.load(skill)?;
@@ -180,12 +180,23 @@ fn run_one(
         };
         writeln!(out, "  outcome {}", describe(&record))?;
         if let Some(dir) = pictures {
-            let frame = scenario
+            let mut frame = scenario
                 .stage_frames()
                 .last()
-                .expect("a finished stage has a frame");
+                .expect("a finished stage has a frame")
+                .clone();
+            frame.caption.push(format!(
+                "decision {}: {} · {}",
+                kind_name(decision.kind),
+                skills
+                    .iter()
+                    .map(|(s, w)| format!("{s} {w:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(" + "),
+                if success { "the expected answer" } else { "not the expected answer" }
+            ));
             let path = dir.join(format!("{case}-seed{seed}-stage{}.png", stage.number()));
-            render::png(frame, &path).with_context(|| format!("writing {}", path.display()))?;
+            render::png(&frame, &path).with_context(|| format!("writing {}", path.display()))?;
             writeln!(out, "  wrote {}", path.display())?;
         }
         stages.push(StageReport {

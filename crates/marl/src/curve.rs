@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use skillgraph_plot::{line_chart, Series};
+use skillgraph_plot::{style, Chart, Series};
 
 use crate::train::RoundLog;
 use crate::MarlError;
@@ -78,18 +78,11 @@ impl Curve {
                 )
             })
             .collect();
+        let smoothing = format!("moving average ({SMOOTHING} episodes)");
         let series = [
-            Series {
-                name: "episode reward (per-step mean)",
-                points: &raw,
-            },
-            Series {
-                name: "moving average (20)",
-                points: &smooth,
-            },
+            Series::new("episode reward (per-step mean)", &raw).color(style::GREY),
+            Series::new(&smoothing, &smooth).color(style::color(0)),
         ];
-        Ok(line_chart(
-            path, title, "episode", "reward", &series, false,
-        )?)
+        Ok(Chart::new(title, "episode", "reward (per-step mean)").draw(path, &series)?)
     }
 }

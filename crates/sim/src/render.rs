@@ -1,6 +1,8 @@
 //! Pictures of the swarm like the paper's Fig. 6: agents as heading triangles coloured by team,
-//! leaders ringed, neighbour links within d_ref, attacks as lines; PNG snapshots (plotters) and
-//! GIF animations (the `gif` crate encodes plotters-drawn frames).
+//! the dead faded where they fell, leaders ringed, neighbour links within d_ref, attacks as lines,
+//! a caption (what the stage asked, what was decided) and a legend of what is drawn; PNG
+//! snapshots (plotters) and GIF animations (the `gif` crate encodes plotters-drawn frames).
+//! Colours and font are the project's plotting style (`skillgraph_plot::style`).
 
 use std::fs::File;
 use std::io::BufWriter;
@@ -8,6 +10,8 @@ use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+
+use skillgraph_plot::style;
 
 use crate::config::{Boundary, Task};
 use crate::env::Env;
@@ -32,13 +36,19 @@ pub enum RenderError {
     Empty(&'static str),
 }
 
-/// Picture size in pixels: the extra height holds the caption, so the arena is drawn square.
-pub const SIZE: (u32, u32) = (640, 655);
+/// Picture size in pixels: the extra height holds the title, two caption lines and the legend,
+/// so the arena is drawn square.
+pub const SIZE: (u32, u32) = (640, 745);
+/// Caption lines under the title (the space is kept when a frame has fewer).
+pub const CAPTION_LINES: usize = 2;
+const LEGEND_HEIGHT: u32 = 52;
 
 /// What is drawn of one instant, copied out of an [`Env`] so an episode can be recorded.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
     pub title: String,
+    /// Up to [`CAPTION_LINES`] lines under the title (e.g. the stage's task and decision).
+    pub caption: Vec<String>,
     pub half: f64,
     pub boundary: Boundary,
     /// Agent disc radius (sets the marker size).
@@ -86,6 +96,7 @@ impl Frame {
                     String::new()
                 }
             ),
+            caption: Vec::new(),
             half: cfg.half(),
             boundary: cfg.boundary,
             radius: cfg.radius,
@@ -107,11 +118,63 @@ fn draw_err(path: &Path, err: impl std::fmt::Display) -> RenderError {
     }
 }
 
-const GREEN: RGBColor = RGBColor(20, 140, 40);
-const RED: RGBColor = RGBColor(200, 30, 30);
-const FLOCK: RGBColor = RGBColor(30, 90, 200);
-const LEADER: RGBColor = RGBColor(240, 150, 0);
-const DEAD: RGBColor = RGBColor(170, 170, 170);
+const GREEN: RGBColor = style::PALETTE[2];
+const RED: RGBColor = style::PALETTE[1];
+const FLOCK: RGBColor = style::PALETTE[0];
+const LEADER: RGBColor = style::PALETTE[4];
+/// How much of its colour a dead agent keeps.
+const DEAD_OPACITY: f64 = 0.25;
+
+/// What a frame draws, each with its colour, for the legend: only what the frame holds.
+fn legend(frame: &Frame) -> Vec<(&'static str, RGBAColor, bool)> {
+    let two_teams = frame.team.contains(&1);
+    let mut items = Vec::new();
+    if two_teams {
+        items.push(("team A (green)", GREEN.to_rgba(), false));
+        items.push(("team B (red)", RED.to_rgba(), false));
+    } else {
+        items.push(("follower", FLOCK.to_rgba(), false));
+    }
+    if frame.leader.iter().any(|&l| l) {
+        items.push(("leader (ringed)", LEADER.to_rgba(), false));
+    }
+    if frame.alive.iter().any(|&a| !a) {
+        let faded = if two_teams { RED } else { FLOCK };
+        items.push(("dead (faded)", faded.mix(DEAD_OPACITY), false));
+    }
+    if !frame.links.is_empty() {
+        items.push(("link closer than d_ref + dead-band", FLOCK.mix(0.35), true));
+    }
+    if !frame.attacks.is_empty() {
+        items.push(("attack (in the attacker's colour)", style::GREY.to_rgba(), true));
+    }
+    items
+}
+
+fn draw_legend<DB: DrawingBackend>(
+    frame: &Frame,
+    area: &DrawingArea<DB, Shift>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let font: TextStyle = (skillgraph_plot::FONT, 13).into();
+    let (mut x, mut y) = (12, 10);
+    for (name, color, line) in legend(frame) {
+        let width = area.estimate_text_size(name, &font).map_or(120, |(w, _)| w as i32) + 40;
+        if x + width > SIZE.0 as i32 {
+            (x, y) = (12, y + 20);
+        }
+        if line {
+            area.draw(&PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)))?;
+        } else {
+            area.draw(&Polygon::new(
+                vec![(x + 16, y), (x, y - 6), (x, y + 6)],
+                color.filled(),
+            ))?;
+        }
+        area.draw(&Text::new(name, (x + 22, y - 7), font.clone()))?;
+        x += width;
+    }
+    Ok(())
+}
 
 fn draw<DB: DrawingBackend>(
     frame: &Frame,
@@ -120,9 +183,20 @@ fn draw<DB: DrawingBackend>(
 ) -> Result<(), RenderError> {
     skillgraph_plot::ensure_font();
     root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
+    let err = |e| draw_err(path, e);
+    let mut area = root
+        .titled(&frame.title, (skillgraph_plot::FONT, 18))
+        .map_err(err)?;
+    for i in 0..CAPTION_LINES {
+        let line = frame.caption.get(i).map_or(" ", String::as_str);
+        area = area
+            .titled(line, (skillgraph_plot::FONT, 14).into_font().color(&BLACK.mix(0.75)))
+            .map_err(err)?;
+    }
+    let (arena, key) = area.split_vertically(area.dim_in_pixel().1 - LEGEND_HEIGHT);
+    draw_legend(frame, &key).map_err(err)?;
     let h = frame.half;
-    let mut chart = ChartBuilder::on(root)
-        .caption(&frame.title, (skillgraph_plot::FONT, 18))
+    let mut chart = ChartBuilder::on(&arena)
         .margin(10)
         .x_label_area_size(30)
         .y_label_area_size(40)
@@ -194,9 +268,7 @@ fn draw<DB: DrawingBackend>(
             x - ux * s * 0.8 + uy * s * 0.7,
             y - uy * s * 0.8 - ux * s * 0.7,
         );
-        let color = if !frame.alive[i] {
-            DEAD
-        } else if frame.leader[i] {
+        let color = if frame.leader[i] {
             LEADER
         } else if !two_teams {
             FLOCK
@@ -205,7 +277,8 @@ fn draw<DB: DrawingBackend>(
         } else {
             RED
         };
-        Polygon::new(vec![tip, left, right], color.filled())
+        let opacity = if frame.alive[i] { 1.0 } else { DEAD_OPACITY };
+        Polygon::new(vec![tip, left, right], color.mix(opacity).filled())
     });
     chart.draw_series(markers).map_err(|e| draw_err(path, e))?;
     chart

@@ -766,6 +766,15 @@ impl Scenario {
                 self.steps,
                 self.stage_steps
             ),
+            caption: vec![format!(
+                "task {} ({})",
+                q.family,
+                q.task
+                    .iter()
+                    .map(|v| v.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )],
             half: self.arena.half,
             boundary: self.arena.boundary,
             radius: self.envs[0].config().radius,

@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::Path;
 
 use skillgraph_marl::hrl::ProtocolRun;
-use skillgraph_plot::{line_chart, Series};
+use skillgraph_plot::{style, Chart, Dash, Series};
 use skillgraph_sim::metrics::mean_std;
 use skillgraph_sim::scenario::{Case, Stage};
 
@@ -212,38 +212,48 @@ impl Table3 {
         )
     }
 
-    /// ρ_succ against dim, one line per case and scheme.
+    /// ρ_succ against dim: one colour per case, the skill graph solid and HRL-MAPPO dashed.
     pub fn plot(&self, png: &Path) -> anyhow::Result<()> {
-        let mut owned: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-        for &case in &self.cases {
+        let mut owned: Vec<(String, Vec<(f64, f64)>, usize, Dash)> = Vec::new();
+        for (c, &case) in self.cases.iter().enumerate() {
+            let v = 100.0 * stats(&self.graph[case.name()]).0;
             owned.push((
-                format!("MAPPO {case}"),
+                format!("skill graph, {case}"),
+                self.dims.iter().map(|&d| (d as f64, v)).collect(),
+                c,
+                Dash::Solid,
+            ));
+        }
+        for (c, &case) in self.cases.iter().enumerate() {
+            owned.push((
+                format!("HRL-MAPPO, {case}"),
                 self.dims
                     .iter()
                     .enumerate()
                     .map(|(i, &d)| (d as f64, 100.0 * stats(&self.mappo[i][case.name()]).0))
                     .collect(),
-            ));
-        }
-        for &case in &self.cases {
-            let v = 100.0 * stats(&self.graph[case.name()]).0;
-            owned.push((
-                format!("skill graph {case}"),
-                self.dims.iter().map(|&d| (d as f64, v)).collect(),
+                c,
+                Dash::Dashed,
             ));
         }
         let series: Vec<Series<'_>> = owned
             .iter()
-            .map(|(n, p)| Series { name: n, points: p })
+            .map(|(n, p, c, dash)| Series::new(n, p).color(style::color(*c)).dash(*dash))
             .collect();
-        line_chart(
-            png,
-            "rho_succ vs available skills (Table III)",
+        let runs = |by: &ByCase| by.values().map(Vec::len).max().unwrap_or(0);
+        let subtitle = format!(
+            "mean over {} scenario runs per case (skill graph), {} per case and dim (HRL-MAPPO, all training seeds)",
+            runs(&self.graph),
+            self.mappo.iter().map(runs).max().unwrap_or(0),
+        );
+        Chart::new(
+            "ρ_succ against available skills: skill graph vs HRL-MAPPO (Table III)",
             "dim (available skills)",
-            "rho_succ, %",
-            &series,
-            false,
-        )?;
+            "ρ_succ (%)",
+        )
+        .subtitle(&subtitle)
+        .integer_x()
+        .draw(png, &series)?;
         Ok(())
     }
 
