@@ -243,6 +243,8 @@ pub fn run(args: SoakArgs) -> anyhow::Result<()> {
         args.iterations,
         &[
             "jobs.workers=1",
+            // The soak measures the service under load, not whether 20-episode jobs learn.
+            "jobs.admit=\"always\"",
             &episodes,
             &iterations,
             // Anonymous connections come through 127.0.0.1 as a trusted proxy, each with its own

@@ -127,6 +127,7 @@ fn spawn_embedded_workers(server: &Server, stop: watch::Receiver<bool>) -> Vec<J
             let mut options =
                 WorkerOptions::new(server.local_url(), Some(token), format!("embedded-{i}"));
             options.poll = poll;
+            options.admit = service.config().jobs.admit;
             let stop = stop.clone();
             tokio::spawn(async move {
                 if let Err(e) = crate::worker::run(options, stop).await {

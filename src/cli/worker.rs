@@ -7,7 +7,7 @@ use clap::Args;
 use tokio::sync::watch;
 
 use super::InputError;
-use crate::worker::{self, JobOutcome, WorkerOptions};
+use crate::worker::{self, Admission, JobOutcome, WorkerOptions};
 
 #[derive(Debug, Args)]
 pub struct WorkerArgs {
@@ -35,6 +35,17 @@ pub struct WorkerArgs {
     /// Deterministic evaluation episodes after fine-tuning (default 20).
     #[arg(long)]
     pub eval_episodes: Option<usize>,
+    /// Which refined skills to upload: `beats-base`, only one that beats its base on the
+    /// evaluation episodes at the target (otherwise the job fails with both skills' figures);
+    /// `always`, every finished run.
+    #[arg(long, value_enum, default_value_t = AdmitArg::BeatsBase)]
+    pub admit: AdmitArg,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AdmitArg {
+    BeatsBase,
+    Always,
 }
 
 fn default_name() -> String {
@@ -68,6 +79,10 @@ pub fn run(args: WorkerArgs) -> anyhow::Result<()> {
     options.agents = args.agents;
     options.steps = args.steps;
     options.eval_episodes = args.eval_episodes;
+    options.admit = match args.admit {
+        AdmitArg::BeatsBase => Admission::BeatsBase,
+        AdmitArg::Always => Admission::Always,
+    };
     let runtime = tokio::runtime::Runtime::new()?;
     let outcomes = runtime.block_on(async move {
         let (stop, stopped) = watch::channel(false);

@@ -1,6 +1,7 @@
 //! Refine jobs over HTTP: a refine decision queues one job per query (up to rounding), the
 //! worker protocol's leases (expiry, take-over, idempotent completion), cancellation, a worker
-//! killed mid-job, and the whole loop: refine → worker → new skill → retrain → select.
+//! killed mid-job, the refined skill judged beside its base at the target (one that does not
+//! beat it is not admitted), and the whole loop: refine → worker → new skill → retrain → select.
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -11,7 +12,7 @@ use serde_json::{json, Value};
 use skillgraph::config::RetrainPolicy;
 use skillgraph::graph::TrainProtocol;
 use skillgraph::store::tokens::Role;
-use skillgraph::worker::{JobOutcome, WorkerOptions};
+use skillgraph::worker::{Admission, JobOutcome, WorkerOptions};
 use tokio::sync::watch;
 
 use crate::helpers::{
@@ -89,13 +90,16 @@ async fn active_skills(app: &TestApp) -> usize {
     page["total"].as_u64().unwrap() as usize
 }
 
-/// A worker with a tiny simulator (4 agents, 20-step episodes, 1 evaluation episode).
+/// A worker with a tiny simulator (4 agents, 20-step episodes, 1 evaluation episode) that
+/// uploads every finished run: these budgets are too small to learn, and the tests using it are
+/// about the job's life cycle, not the skill it makes (the judgement has a test of its own).
 fn tiny_worker(app: &TestApp, token: String, name: &str) -> WorkerOptions {
     let mut o = WorkerOptions::new(app.base.clone(), Some(token), name);
     o.poll = Duration::from_millis(100);
     o.agents = Some(4);
     o.steps = Some(20);
     o.eval_episodes = Some(1);
+    o.admit = Admission::Always;
     o
 }
 
@@ -370,6 +374,8 @@ async fn a_worker_killed_mid_job_is_replaced_and_exactly_one_skill_results() {
             "1",
             "--poll-seconds",
             "0.1",
+            "--admit",
+            "always",
         ])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -515,5 +521,64 @@ async fn a_refined_skill_the_new_model_still_does_not_select_gets_no_second_job(
     );
     let jobs: Value = app.get("/v1/jobs").await.json().await.unwrap();
     assert_eq!(jobs["total"], 1, "{jobs}");
+    app.stop().await;
+}
+
+#[tokio::test]
+async fn a_refined_skill_that_does_not_beat_its_base_is_not_admitted() {
+    // 3 episodes of 20 steps with 4 agents are 240 transitions, less than one batch: no update
+    // runs, the refined actor is its base's, and a tie is not a win.
+    let app = spawn_jobs_app(|c| {
+        c.jobs.episodes = Some(3);
+        c.jobs.retrain_on_complete = true;
+    })
+    .await;
+    let query = unfamiliar_query();
+    let first = refine(&app, &query).await;
+    let id = first["job"]["id"].as_i64().unwrap();
+    let base = first["decision"]["base"].as_str().unwrap().to_string();
+    let skills_before = active_skills(&app).await;
+    let token = app.token(Role::Worker).await;
+    let (_stop, stopped) = watch::channel(false);
+    let mut options = tiny_worker(&app, token, "judge");
+    options.admit = Admission::BeatsBase;
+    options.max_jobs = Some(1);
+    let outcomes = skillgraph::worker::run(options, stopped).await.unwrap();
+    let [JobOutcome::Failed(reason)] = &outcomes[..] else {
+        panic!("{outcomes:?}");
+    };
+    assert!(
+        reason.contains("not admitted") && reason.contains(&base),
+        "{reason}"
+    );
+    let j = job(&app, id).await;
+    assert_eq!(j["status"], "failed", "{j}");
+    assert!(j["result_skill"].is_null(), "{j}");
+    assert!(j["error"].as_str().unwrap().contains("refined: "), "{j}");
+    // Both skills' figures on the same episodes stay with the job.
+    let judgement = &j["progress"]["judgement"];
+    assert_eq!(judgement["admitted"], false, "{j}");
+    assert_eq!(judgement["refined"], judgement["base"], "{j}");
+    assert_eq!(judgement["first_seed"], 200);
+    assert!(judgement["refined_bar"]["criteria"].is_array(), "{j}");
+    // No skill was added, and the base is still what the service answers meanwhile.
+    assert_eq!(active_skills(&app).await, skills_before);
+    let again = refine(&app, &query).await;
+    assert_eq!(again["decision"]["base"], base.as_str());
+    assert_eq!(
+        again["decision"]["skills"],
+        json!([{"skill": base, "weight": 1.0}])
+    );
+    // The console's job page shows the judgement.
+    let page = app
+        .get(&format!("/ui/jobs/{id}"))
+        .await
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        page.contains("Judged at the target") && page.contains("not admitted"),
+        "{page}"
+    );
     app.stop().await;
 }

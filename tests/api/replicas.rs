@@ -43,7 +43,7 @@ fn worker(server: &str, token: &str, name: &str) -> Child {
             "worker", "--server", server, "--token", token, "--name", name,
         ])
         .args(["--agents", "4", "--steps", "20", "--eval-episodes", "1"])
-        .args(["--poll-seconds", "0.1"])
+        .args(["--poll-seconds", "0.1", "--admit", "always"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()

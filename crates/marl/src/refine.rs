@@ -1,15 +1,18 @@
 //! Fine-tuning ("refine", docs/training.md#fine-tuning-refine): train a base skill further on a target environment
 //! and task under the library's conventions, or run the same training from scratch to compare.
+//! A refined skill is judged at its target beside its base on the same held-out episodes
+//! ([`Judgement`]); one that does not beat its base there is not admitted.
 
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use sha2::{Digest, Sha256};
-use skillgraph_sim::{Family, RedModel, SimConfig, Task};
+use skillgraph_sim::{Boundary, Family, RedModel, SimConfig, Task};
 
-use crate::evaluate::{EvalConfig, Evaluation, EVAL_EPISODES};
+use crate::bars::{self, BarCheck};
+use crate::evaluate::{evaluate, EvalConfig, Evaluation, EVAL_EPISODES};
 use crate::recipe::{library_probe, library_sim_config, library_train_config};
-use crate::run::{run_while, RunOptions, TrainedSkill};
-use crate::skill::Skill;
+use crate::run::{run_while, Rank, RunOptions, TrainedSkill};
+use crate::skill::{fit_simulator, Skill};
 use crate::train::{RoundLog, TrainConfig, Trainer, PAPER_SEED, REFINE_FRACTION};
 use crate::MarlError;
 
@@ -63,10 +66,92 @@ pub struct Refined {
     /// The training curve, [`crate::curve::Curve::to_csv`].
     pub curve_csv: String,
     pub evaluation: Evaluation,
-    /// Evaluation, episodes, training seconds, probes and the base skill, as a JSON object.
+    /// The refined skill beside its base at the target (`None` for a run from scratch).
+    pub judgement: Option<Judgement>,
+    /// Evaluation, episodes, training seconds, probes, the base skill and the judgement, as a
+    /// JSON object.
     pub metrics: serde_json::Value,
     pub episodes: usize,
     pub train_s: f64,
+}
+
+/// A refined skill beside its base at the refine target, on the same seeded episodes: those of
+/// the run's final evaluation (seeds [`crate::evaluate::EVAL_FIRST_SEED`]…), which neither the
+/// training episodes (drawn from the run's seed) nor the probes that keep the best policy
+/// ([`crate::run::PROBE_FIRST_SEED`]…) use. The refined skill is admitted when it beats its base
+/// there: it passes the library's bar (`bars::check`) where the base does not, or both stand
+/// on the same side of the bar and its score ([`Evaluation::score`]) is higher. A tie is not a
+/// win: the base stays the answer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Judgement {
+    pub first_seed: u64,
+    pub episodes: usize,
+    pub refined: Evaluation,
+    pub refined_bar: BarCheck,
+    pub base: Evaluation,
+    pub base_bar: BarCheck,
+    pub admitted: bool,
+}
+
+impl Judgement {
+    /// Judges `refined` against `base`, both evaluated with `eval` in an arena with `boundary`.
+    pub fn new(
+        refined: Evaluation,
+        base: Evaluation,
+        boundary: Boundary,
+        eval: &EvalConfig,
+    ) -> Self {
+        let (refined_bar, base_bar) = (
+            bars::check(&refined, boundary),
+            bars::check(&base, boundary),
+        );
+        let rank = |bar: &BarCheck, e: &Evaluation| Rank {
+            passes: bar.passed,
+            score: e.score(),
+        };
+        let admitted = rank(&refined_bar, &refined).beats(&rank(&base_bar, &base));
+        Self {
+            first_seed: eval.first_seed,
+            episodes: eval.episodes,
+            refined,
+            refined_bar,
+            base,
+            base_bar,
+            admitted,
+        }
+    }
+
+    /// One line for a job's outcome: both skills' bars and scores at the target.
+    pub fn summary(&self) -> String {
+        format!(
+            "at the target ({} episodes from seed {}), refined: {} (score {:.4}); base: {} (score {:.4})",
+            self.episodes,
+            self.first_seed,
+            self.refined_bar,
+            self.refined.score(),
+            self.base_bar,
+            self.base.score()
+        )
+    }
+}
+
+/// Which refined skills a worker uploads as a job's result.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Admission {
+    /// Only one whose [`Judgement`] at the target beats its base; otherwise the job fails with
+    /// both skills' figures and the base stays the answer.
+    #[default]
+    BeatsBase,
+    /// Every finished run, judged or not (for demonstrations with budgets too small to learn).
+    Always,
+}
+
+impl Admission {
+    /// Whether a run with this judgement is uploaded.
+    pub fn admits(self, judgement: &Judgement) -> bool {
+        self == Admission::Always || judgement.admitted
+    }
 }
 
 /// The default refine budget: [`REFINE_FRACTION`] of the paper's from-scratch episodes.
@@ -137,8 +222,12 @@ fn describe_base(bytes: &[u8], skill: &Skill) -> serde_json::Value {
     })
 }
 
-fn finish(trained: TrainedSkill, base: serde_json::Value) -> Result<Refined, MarlError> {
-    let metrics = json!({
+fn finish(
+    trained: TrainedSkill,
+    base: serde_json::Value,
+    judgement: Option<Judgement>,
+) -> Result<Refined, MarlError> {
+    let mut metrics = json!({
         "evaluation": trained.evaluation,
         "episodes": trained.episodes,
         "selected_episode": trained.selected_episode,
@@ -146,12 +235,16 @@ fn finish(trained: TrainedSkill, base: serde_json::Value) -> Result<Refined, Mar
         "probes": trained.probes,
         "base": base,
     });
+    if let Some(j) = &judgement {
+        metrics["judgement"] = json!(j);
+    }
     Ok(Refined {
         skill_bytes: trained.skill.to_bytes()?,
         obs_dim: trained.skill.obs_dim(),
         act_dim: trained.skill.act_dim(),
         curve_csv: trained.curve.to_csv(),
         evaluation: trained.evaluation,
+        judgement,
         metrics,
         episodes: trained.episodes,
         train_s: trained.train_s,
@@ -161,7 +254,8 @@ fn finish(trained: TrainedSkill, base: serde_json::Value) -> Result<Refined, Mar
 /// Fine-tunes the skill file `base` on `spec`'s target (docs/training.md#fine-tuning-refine): its actor and critic
 /// (plus targets and Adam for a checkpoint) start the run, the replay buffer starts empty, and
 /// an actor-only base gets a fresh critic warmed up critic-only. `on_round` sees every round;
-/// returning false stops the run with [`MarlError::Cancelled`].
+/// returning false stops the run with [`MarlError::Cancelled`]. The result carries its
+/// [`Judgement`] against the base.
 pub fn fine_tune(
     base: &[u8],
     spec: &RefineSpec,
@@ -171,8 +265,22 @@ pub fn fine_tune(
     let skill = Skill::from_bytes(base)?;
     let described = describe_base(base, &skill);
     opts.provenance = Some(json!({ "refined_from": described }));
+    // The simulator as the trainer fits it to the skill (e.g. health observations), so both
+    // skills are judged on the same episodes.
+    let mut judged = sim.clone();
+    fit_simulator(&mut judged, skill.obs_dim(), skill.act_dim())
+        .map_err(|e| MarlError::Config(format!("the base skill {e}")))?;
+    let base_actor = skill.actor.clone();
     let trainer = Trainer::from_skill(sim, config, skill)?;
-    finish(run_while(trainer, &opts, on_round)?, described)
+    let trained = run_while(trainer, &opts, on_round)?;
+    let base_evaluation = evaluate(&base_actor, &judged, &opts.eval, None)?;
+    let judgement = Judgement::new(
+        trained.evaluation,
+        base_evaluation,
+        judged.boundary,
+        &opts.eval,
+    );
+    finish(trained, described, Some(judgement))
 }
 
 /// The same run as [`fine_tune`] from freshly initialised networks (the refine-vs-scratch
@@ -187,6 +295,7 @@ pub fn train_from_scratch(
     finish(
         run_while(trainer, &opts, on_round)?,
         serde_json::Value::Null,
+        None,
     )
 }
 
@@ -319,6 +428,82 @@ mod tests {
         let err = fine_tune(&base, &tiny(1, 10), |_| true).unwrap_err();
         assert!(matches!(err, MarlError::Config(_)), "{err}");
         assert!(err.to_string().contains("20"), "{err}");
+    }
+
+    /// A flocking evaluation with the given bar metrics and return.
+    fn flocking(error_ratio: f64, order: f64, reward: f64) -> Evaluation {
+        let m = |mean| crate::evaluate::MeanStd { mean, std: 0.0 };
+        Evaluation::Flocking(crate::evaluate::FlockingEval {
+            episodes: 20,
+            steps: 300,
+            window: 100,
+            d_ref: 1.0,
+            distance_error: m(error_ratio),
+            distance_error_ratio: m(error_ratio),
+            order: m(order),
+            distance_metric: m(0.5),
+            reward: m(reward),
+        })
+    }
+
+    #[test]
+    fn a_refined_skill_must_pass_the_bar_first_then_score_higher_than_its_base() {
+        let eval = EvalConfig::default();
+        let judge = |refined, base| Judgement::new(refined, base, Boundary::Fixed, &eval).admitted;
+        let (passing, failing) = (flocking(0.2, 0.8, -12.0), flocking(0.3, 0.8, -10.0));
+        // Passing the bar beats a higher return that misses it, and not the other way round.
+        assert!(judge(passing, failing));
+        assert!(!judge(failing, passing));
+        // On the same side of the bar the return decides; a tie keeps the base.
+        assert!(judge(flocking(0.2, 0.8, -11.0), passing));
+        assert!(!judge(flocking(0.2, 0.8, -13.0), passing));
+        assert!(!judge(passing, passing));
+        let j = Judgement::new(passing, failing, Boundary::Fixed, &eval);
+        assert_eq!((j.first_seed, j.episodes), (200, 20));
+        assert!(j.refined_bar.passed && !j.base_bar.passed);
+        assert!(j.summary().contains("refined: PASS"), "{}", j.summary());
+    }
+
+    #[test]
+    fn a_refine_without_updates_ties_its_base_and_is_not_admitted() {
+        let base = base_bytes(&tiny(1, 10));
+        // 80 transitions, less than one batch: the refined actor is the base's.
+        let refined = fine_tune(&base, &tiny(2, 10), |_| true).unwrap();
+        let j = refined.judgement.expect("a refine is judged");
+        assert_eq!(j.refined, j.base);
+        assert!(!j.admitted);
+        assert_eq!(refined.metrics["judgement"]["admitted"], false);
+        assert!(train_from_scratch(&tiny(1, 10), |_| true)
+            .unwrap()
+            .judgement
+            .is_none());
+    }
+
+    #[test]
+    fn the_judging_episodes_are_none_of_the_training_or_probe_episodes() {
+        let spec = tiny(3, 10);
+        let (sim, config, opts) = plan(&spec).unwrap();
+        let judged: Vec<u64> = (0..opts.eval.episodes as u64)
+            .map(|k| opts.eval.first_seed + k)
+            .collect();
+        let probe = opts.probe.expect("the library's probe");
+        let probed: Vec<u64> = (0..probe.eval.episodes as u64)
+            .map(|k| probe.eval.first_seed + k)
+            .collect();
+        assert!(
+            judged.iter().all(|s| !probed.contains(s)),
+            "{judged:?} vs {probed:?}"
+        );
+        let mut trainer = Trainer::new(sim, config).unwrap();
+        let mut trained = Vec::new();
+        for _ in 0..3 {
+            trainer.train_round().unwrap();
+            trained.extend_from_slice(trainer.last_episode_seeds());
+        }
+        assert!(!trained.is_empty());
+        assert!(trained
+            .iter()
+            .all(|s| !judged.contains(s) && !probed.contains(s)));
     }
 
     #[test]

@@ -187,6 +187,8 @@ pub struct Trainer {
     actions: Vec<f32>,
     batch: Batch,
     env_rng: ChaCha8Rng,
+    /// The seeds of the last round's episodes.
+    last_seeds: Vec<u64>,
     noise_rng: ChaCha8Rng,
     buffer_rng: ChaCha8Rng,
     episodes_done: usize,
@@ -274,6 +276,7 @@ impl Trainer {
             learner: LocalMaddpg::new(config.maddpg, state)?,
             actions: vec![0.0; block * config.n_envs],
             env_rng: stream(config.seed, STREAM_ENV),
+            last_seeds: Vec::new(),
             noise_rng: stream(config.seed, STREAM_NOISE),
             buffer_rng: stream(config.seed, STREAM_BUFFER),
             group: GroupActor::default(),
@@ -284,6 +287,11 @@ impl Trainer {
             envs,
             buffer,
         })
+    }
+
+    /// The seeds the last round's episodes were reset with.
+    pub fn last_episode_seeds(&self) -> &[u64] {
+        &self.last_seeds
     }
 
     pub fn config(&self) -> &TrainConfig {
@@ -443,6 +451,7 @@ impl Trainer {
             }
         }
         self.envs.reset(&seeds);
+        self.last_seeds.clone_from(&seeds);
         let (mut reward, mut reward_std, mut reward_steps) = (0.0, 0.0, 0usize);
         let (mut env_steps, mut transitions) = (0, 0);
         let progress = self.episodes_done as f64 / self.config.episodes.max(1) as f64;

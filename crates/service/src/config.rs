@@ -226,6 +226,9 @@ pub struct JobsConfig {
     pub retrain_on_complete: bool,
     /// How often an idle worker asks for a job.
     pub poll_seconds: f64,
+    /// Which refined skills the embedded workers upload: `beats-base` (only one that beats its
+    /// base at the target, docs/refine.md) or `always`.
+    pub admit: skillgraph_marl::refine::Admission,
 }
 
 impl Default for JobsConfig {
@@ -241,6 +244,7 @@ impl Default for JobsConfig {
             episodes: None,
             retrain_on_complete: true,
             poll_seconds: 2.0,
+            admit: skillgraph_marl::refine::Admission::BeatsBase,
         }
     }
 }

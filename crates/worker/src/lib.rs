@@ -15,6 +15,7 @@ use tokio::sync::watch;
 use skillgraph_wire::jobs::{ClaimResponse, CompletionResult, FailRequest, HeartbeatRequest};
 use skillgraph_wire::{Client, ClientError};
 
+pub use skillgraph_marl::refine::Admission;
 use skillgraph_marl::refine::{fine_tune, RefineSpec};
 use skillgraph_marl::MarlError;
 
@@ -41,6 +42,8 @@ pub struct WorkerOptions {
     pub agents: Option<usize>,
     pub steps: Option<u32>,
     pub eval_episodes: Option<usize>,
+    /// Which refined skills are uploaded (default: only one that beats its base at the target).
+    pub admit: Admission,
 }
 
 impl WorkerOptions {
@@ -54,6 +57,7 @@ impl WorkerOptions {
             agents: None,
             steps: None,
             eval_episodes: None,
+            admit: Admission::BeatsBase,
         }
     }
 }
@@ -208,6 +212,28 @@ async fn run_job(
     match (result, lost) {
         (_, Some(why)) => Ok(JobOutcome::Abandoned(why)),
         (Ok(refined), None) => {
+            if let Some(judgement) = &refined.judgement {
+                // The last progress report carries the judgement, so the job shows both
+                // skills' figures whichever way it ends.
+                let mut report = progress.lock().expect("progress lock").json(job.episodes);
+                report["judgement"] = json!(judgement);
+                let body = HeartbeatRequest {
+                    lease_token: lease.clone(),
+                    progress: report,
+                };
+                if let Err(e) = with_retries(|| client.heartbeat(job.id, &body)).await {
+                    tracing::warn!(job_id = job.id, error = %e, "the judgement was not reported");
+                }
+                if !o.admit.admits(judgement) {
+                    let reason = format!(
+                        "not admitted: the refined skill does not beat its base `{}` at the target; {}",
+                        job.base_skill,
+                        judgement.summary()
+                    );
+                    report_failure(client, job.id, &lease, &reason).await?;
+                    return Ok(JobOutcome::Failed(reason));
+                }
+            }
             let mut metrics = refined.metrics.as_object().cloned().unwrap_or_default();
             metrics.insert("worker".into(), json!(o.name));
             let result = CompletionResult {

@@ -1,5 +1,6 @@
 //! Jobs: the refine queue with status filters, and one job's page with its live reward curve,
-//! lease and worker, and cancel (operator).
+//! lease and worker, the refined skill judged beside its base at the target, and cancel
+//! (operator).
 
 use axum::extract::{Path, Query, State};
 use axum::response::{IntoResponse, Redirect};
@@ -47,6 +48,61 @@ fn progress_text(job: &JobRecord) -> Markup {
             Some(e) => { (e) " / " (job.episodes) " episodes"
                 @if let Some(r) = p.and_then(|p| p["reward"].as_f64()) { ", reward " (num(r, 2)) } }
             None => span.muted { "0 / " (job.episodes) " episodes" },
+        }
+    }
+}
+
+/// The worker's judgement (`progress.judgement`): each bar criterion for the refined skill and
+/// its base on the same evaluation episodes at the target, and whether the refined one was
+/// admitted.
+fn judgement_section(job: &JobRecord) -> Markup {
+    let Some(j) = job
+        .progress
+        .as_ref()
+        .map(|p| &p["judgement"])
+        .filter(|j| j.is_object())
+    else {
+        return html! {};
+    };
+    let criteria = |side: &str| j[side]["criteria"].as_array().cloned().unwrap_or_default();
+    let (refined, base) = (criteria("refined_bar"), criteria("base_bar"));
+    let mark = |c: &serde_json::Value| {
+        if c["passed"].as_bool() == Some(true) {
+            "pass"
+        } else if c["goal_only"].as_bool() == Some(true) {
+            "goal missed"
+        } else {
+            "fail"
+        }
+    };
+    let bar = |side: &str| j[side]["passed"].as_bool() == Some(true);
+    let admitted = j["admitted"].as_bool() == Some(true);
+    html! {
+        section.card aria-labelledby="judged-h" {
+            h2 #judged-h { "Judged at the target" }
+            p {
+                "Both skills on the same " (j["episodes"]) " evaluation episodes (seeds from " (j["first_seed"]) "). "
+                @if admitted { span.status.ok { "admitted" } " — the refined skill beats its base." }
+                @else { span.status.bad { "not admitted" } " — the refined skill does not beat its base, which stays the answer." }
+            }
+            table {
+                thead { tr { th scope="col" { "criterion" } th scope="col" { "bar" } th scope="col" { "refined" } th scope="col" { "base" } } }
+                tbody {
+                    @for (r, b) in refined.iter().zip(&base) {
+                        tr {
+                            td { (r["name"].as_str().unwrap_or("")) }
+                            td { (r["bar"].as_str().unwrap_or("")) }
+                            td { (num(r["value"].as_f64().unwrap_or(f64::NAN), 3)) " (" (mark(r)) ")" }
+                            td { (num(b["value"].as_f64().unwrap_or(f64::NAN), 3)) " (" (mark(b)) ")" }
+                        }
+                    }
+                    tr {
+                        td { "bar" } td { "all criteria" }
+                        td { @if bar("refined_bar") { "pass" } @else { "fail" } }
+                        td { @if bar("base_bar") { "pass" } @else { "fail" } }
+                    }
+                }
+            }
         }
     }
 }
@@ -186,6 +242,7 @@ pub async fn page(
         h1 { "Refine job #" (job.id) }
         p { "Fine-tunes " a href={(BASE) "/skills/" (url_encode(&job.base_skill))} { (job.base_skill) } " (" (job.family) ") for " (job.episodes) " episodes; queued " (time(&job.created_at)) "." }
         (live_section(&job, &schema))
+        (judgement_section(&job))
         @if viewer.is_operator() && job.status.is_open() {
             section.card.danger aria-labelledby="cancel-h" {
                 h2 #cancel-h { "Cancel" }
