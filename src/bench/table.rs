@@ -95,7 +95,11 @@ pub fn number(v: f64) -> String {
             }
             grouped.push(c);
         }
-        return if v < 0.0 { format!("-{grouped}") } else { grouped };
+        return if v < 0.0 {
+            format!("-{grouped}")
+        } else {
+            grouped
+        };
     }
     if v == 0.0 {
         return "0".into();
@@ -155,7 +159,11 @@ pub fn render(rows: &str, records: &BTreeMap<String, Record>) -> anyhow::Result<
         let (sec, figure, value, peer, source, headline) = match cells[..] {
             [a, b, c, d, e] => (a, b, c, d, e, ""),
             [a, b, c, d, e, f] => (a, b, c, d, e, f),
-            _ => bail!("rows.tsv line {}: {} cells, expected 5 or 6", i + 1, cells.len()),
+            _ => bail!(
+                "rows.tsv line {}: {} cells, expected 5 or 6",
+                i + 1,
+                cells.len()
+            ),
         };
         if sec != section {
             writeln!(out, "| **{sec}** | | | | |")?;
@@ -190,7 +198,10 @@ pub fn render(rows: &str, records: &BTreeMap<String, Record>) -> anyhow::Result<
             }
         };
         let shown_peer = if peer.is_empty() { "–" } else { peer };
-        writeln!(out, "| {figure} | {value} | {shown_peer} | {command} | {when} |")?;
+        writeln!(
+            out,
+            "| {figure} | {value} | {shown_peer} | {command} | {when} |"
+        )?;
         if !headline.is_empty() {
             let against = if peer.is_empty() {
                 String::new()
@@ -210,10 +221,16 @@ pub fn render(rows: &str, records: &BTreeMap<String, Record>) -> anyhow::Result<
 pub fn load_records(dir: &Path) -> anyhow::Result<BTreeMap<String, Record>> {
     let mut records = BTreeMap::new();
     let folder = dir.join("records");
-    for entry in std::fs::read_dir(&folder).with_context(|| format!("reading {}", folder.display()))? {
+    for entry in
+        std::fs::read_dir(&folder).with_context(|| format!("reading {}", folder.display()))?
+    {
         let path = entry?.path();
         if path.extension().is_some_and(|e| e == "txt") {
-            let stem = path.file_stem().unwrap_or_default().to_string_lossy().to_string();
+            let stem = path
+                .file_stem()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .to_string();
             let text = std::fs::read_to_string(&path)
                 .with_context(|| format!("reading {}", path.display()))?;
             records.insert(stem, Record::parse(&text));
@@ -248,10 +265,10 @@ pub fn regenerate(dir: &Path, doc: &Path, readme: &Path) -> anyhow::Result<[Rege
         .with_context(|| format!("reading {}", rows_path.display()))?;
     let rendered = render(&rows, &load_records(dir)?)?;
     let one = |path: &Path, markers, text: &str| -> anyhow::Result<Regenerated> {
-        let current = std::fs::read_to_string(path)
-            .with_context(|| format!("reading {}", path.display()))?;
-        let fresh = splice(&current, markers, text)
-            .with_context(|| format!("in {}", path.display()))?;
+        let current =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let fresh =
+            splice(&current, markers, text).with_context(|| format!("in {}", path.display()))?;
         Ok(Regenerated {
             path: path.to_path_buf(),
             current,
@@ -283,7 +300,8 @@ pub fn run(args: TableArgs) -> anyhow::Result<()> {
 mod tests {
     use super::*;
 
-    const RECORD: &str = "# command: skillgraph bench sim\n# date: 2026-12-24\n# machine: 2 cores\n\
+    const RECORD: &str =
+        "# command: skillgraph bench sim\n# date: 2026-12-24\n# machine: 2 cores\n\
         warming up\nsim_flocking50_steps_per_s 52811.4 steps/s\nratio 0.9434 ratio\n";
 
     #[test]
@@ -317,7 +335,10 @@ mod tests {
         assert!(table.contains("| soak | 0 5xx | – | `bench soak` | 2026-12-15, dev |"));
         assert!(table.contains("| **Service** | | | | |"));
         let missing = "h\th\th\th\th\nS\tf\t{nope}\t\tsim\n";
-        assert!(render(missing, &records).unwrap_err().to_string().contains("line 2"));
+        assert!(render(missing, &records)
+            .unwrap_err()
+            .to_string()
+            .contains("line 2"));
     }
 
     #[test]

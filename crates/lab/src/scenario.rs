@@ -142,7 +142,11 @@ fn run_one(
                 .collect::<Vec<_>>()
                 .join(" + "),
             expected(stage).join(" + "),
-            if success { "the expected answer" } else { "not the expected answer" }
+            if success {
+                "the expected answer"
+            } else {
+                "not the expected answer"
+            }
         )?;
         for (skill, _) in &skills {
             client.load(skill)?;
@@ -193,7 +197,11 @@ fn run_one(
                     .map(|(s, w)| format!("{s} {w:.2}"))
                     .collect::<Vec<_>>()
                     .join(" + "),
-                if success { "the expected answer" } else { "not the expected answer" }
+                if success {
+                    "the expected answer"
+                } else {
+                    "not the expected answer"
+                }
             ));
             let path = dir.join(format!("{case}-seed{seed}-stage{}.png", stage.number()));
             render::png(&frame, &path).with_context(|| format!("writing {}", path.display()))?;

@@ -137,19 +137,27 @@ impl<'a> Chart<'a> {
             let probe = BitMapBackend::new(path, (1, 1)).into_drawing_area();
             let widest = series
                 .iter()
-                .map(|s| probe.estimate_text_size(s.name, &tick).map_or(0, |(w, _)| w))
+                .map(|s| {
+                    probe
+                        .estimate_text_size(s.name, &tick)
+                        .map_or(0, |(w, _)| w)
+                })
                 .max()
                 .unwrap_or(0);
             widest + SAMPLE as u32 + 40
         };
-        let root = BitMapBackend::new(path, (PLOT_WIDTH + legend_width, HEIGHT)).into_drawing_area();
+        let root =
+            BitMapBackend::new(path, (PLOT_WIDTH + legend_width, HEIGHT)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| draw_err(path, e))?;
         let mut area = root
             .titled(self.title, (FONT, style::TITLE_SIZE))
             .map_err(|e| draw_err(path, e))?;
         if let Some(subtitle) = self.subtitle {
             area = area
-                .titled(subtitle, (FONT, style::SUBTITLE_SIZE).into_font().color(&style::GREY))
+                .titled(
+                    subtitle,
+                    (FONT, style::SUBTITLE_SIZE).into_font().color(&style::GREY),
+                )
                 .map_err(|e| draw_err(path, e))?;
         }
         let (plot, legend) = area.split_horizontally(PLOT_WIDTH);

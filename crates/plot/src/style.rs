@@ -52,7 +52,10 @@ pub fn decimals(span: f64) -> usize {
 /// A linear-axis tick label with `decimals` decimals, never "-0".
 pub fn linear_tick(v: f64, decimals: usize) -> String {
     let s = format!("{v:.decimals$}");
-    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+    if s.trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
         s.trim_start_matches('-').to_string()
     } else {
         s

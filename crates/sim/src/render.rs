@@ -146,7 +146,11 @@ fn legend(frame: &Frame) -> Vec<(&'static str, RGBAColor, bool)> {
         items.push(("link closer than d_ref + dead-band", FLOCK.mix(0.35), true));
     }
     if !frame.attacks.is_empty() {
-        items.push(("attack (in the attacker's colour)", style::GREY.to_rgba(), true));
+        items.push((
+            "attack (in the attacker's colour)",
+            style::GREY.to_rgba(),
+            true,
+        ));
     }
     items
 }
@@ -158,12 +162,18 @@ fn draw_legend<DB: DrawingBackend>(
     let font: TextStyle = (skillgraph_plot::FONT, 13).into();
     let (mut x, mut y) = (12, 10);
     for (name, color, line) in legend(frame) {
-        let width = area.estimate_text_size(name, &font).map_or(120, |(w, _)| w as i32) + 40;
+        let width = area
+            .estimate_text_size(name, &font)
+            .map_or(120, |(w, _)| w as i32)
+            + 40;
         if x + width > SIZE.0 as i32 {
             (x, y) = (12, y + 20);
         }
         if line {
-            area.draw(&PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2)))?;
+            area.draw(&PathElement::new(
+                vec![(x, y), (x + 16, y)],
+                color.stroke_width(2),
+            ))?;
         } else {
             area.draw(&Polygon::new(
                 vec![(x + 16, y), (x, y - 6), (x, y + 6)],
@@ -190,7 +200,12 @@ fn draw<DB: DrawingBackend>(
     for i in 0..CAPTION_LINES {
         let line = frame.caption.get(i).map_or(" ", String::as_str);
         area = area
-            .titled(line, (skillgraph_plot::FONT, 14).into_font().color(&BLACK.mix(0.75)))
+            .titled(
+                line,
+                (skillgraph_plot::FONT, 14)
+                    .into_font()
+                    .color(&BLACK.mix(0.75)),
+            )
             .map_err(err)?;
     }
     let (arena, key) = area.split_vertically(area.dim_in_pixel().1 - LEGEND_HEIGHT);
