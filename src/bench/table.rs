@@ -3,7 +3,7 @@
 //!
 //! - A **record** (`docs/performance/records/NAME.txt`) is a bench's output as
 //!   `scripts/record-bench.sh` saved it: `# command: …`, `# date: …`, `# machine: …` header lines,
-//!   then the bench's `name value unit` lines (other lines are ignored).
+//!   then the bench's `name value unit` lines (`name value` too; other lines are ignored).
 //! - The **rows** (`docs/performance/rows.tsv`) say what the table shows, one row per figure:
 //!   `section`, `figure`, `value`, `peer`, `source`, tab-separated. A value holds placeholders
 //!   `{line}` (the recorded value and its unit) or `{line:n}` (the value alone), filled from the
@@ -71,10 +71,13 @@ impl Record {
                 continue;
             }
             let parts: Vec<&str> = line.split_whitespace().collect();
-            if let [name, value, unit] = parts[..] {
-                if let Ok(v) = value.parse::<f64>() {
-                    record.lines.insert(name.to_string(), (v, unit.to_string()));
-                }
+            let (name, value, unit) = match parts[..] {
+                [name, value, unit] => (name, value, unit),
+                [name, value] => (name, value, ""),
+                _ => continue,
+            };
+            if let Ok(v) = value.parse::<f64>() {
+                record.lines.insert(name.to_string(), (v, unit.to_string()));
             }
         }
         record
@@ -127,7 +130,7 @@ pub fn fill(template: &str, record: &Record, source: &str) -> anyhow::Result<Str
             .get(name)
             .ok_or_else(|| anyhow!("record `{source}` has no line `{name}`"))?;
         out.push_str(&number(*value));
-        if !bare {
+        if !bare && !unit.is_empty() {
             out.push(' ');
             out.push_str(unit);
         }
@@ -302,14 +305,15 @@ mod tests {
 
     const RECORD: &str =
         "# command: skillgraph bench sim\n# date: 2026-12-24\n# machine: 2 cores\n\
-        warming up\nsim_flocking50_steps_per_s 52811.4 steps/s\nratio 0.9434 ratio\n";
+        warming up\nsim_flocking50_steps_per_s 52811.4 steps/s\nratio 0.9434 ratio\nbare 0.5\n";
 
     #[test]
     fn a_record_keeps_its_header_and_figure_lines() {
         let r = Record::parse(RECORD);
         assert_eq!(r.command, "skillgraph bench sim");
         assert_eq!(r.date, "2026-12-24");
-        assert_eq!(r.lines.len(), 2);
+        assert_eq!(r.lines.len(), 3);
+        assert_eq!(r.lines["bare"], (0.5, String::new()));
         assert_eq!(r.lines["ratio"], (0.9434, "ratio".to_string()));
     }
 
