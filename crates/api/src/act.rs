@@ -9,9 +9,10 @@ use skillgraph_wire::act::{ActRequest, ActResponse};
 use skillgraph_wire::query::MemberView;
 
 use super::extract::{self, Authorized, JsonBody};
-use super::problem::{ApiError, Problem};
+use super::problem::ApiError;
 use super::query::{response, with_version};
 use super::AppState;
+use skillgraph_wire::problem::Problem;
 
 /// Actions of a selected or blended decision for a batch of observations.
 #[utoipa::path(

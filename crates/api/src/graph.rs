@@ -5,221 +5,90 @@ use axum::extract::{Path, State};
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use serde::{Deserialize, Serialize};
-use utoipa::{IntoParams, ToSchema};
 
 use super::extract::{Authorized, JsonBody, Operate, QueryParams, Read};
-use super::problem::{ApiError, Problem};
+use super::problem::ApiError;
 use super::{page, AppState};
 use skillgraph_service::config::RetrainPolicy;
 use skillgraph_service::training::{LiveRun, Trigger};
 use skillgraph_store::models::ModelRecord;
 use skillgraph_store::runs::{RunRecord, RunStatus};
+use skillgraph_wire::graph::{
+    GraphStatusView, ModelVersionView, PageParams, RetrainView, RunPage, RunStatusView, RunView,
+    TrainAccepted, TrainRequest, TrainingView, VersionPage,
+};
+use skillgraph_wire::problem::Problem;
 
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct ModelVersionView {
-    /// Content-derived id, e.g. `g1a2b3c4d5e6f`.
-    pub version: String,
-    /// Fingerprint of the library the model was trained on.
-    pub library_fingerprint: String,
-    pub skills: usize,
-    pub active: bool,
-    /// The training run that produced it (`null` for an imported model).
-    pub run_id: Option<i64>,
-    pub created_at: String,
-    /// Training configuration, run statistics, quality and skill names.
-    #[schema(schema_with = skillgraph_wire::docs::object)]
-    pub summary: serde_json::Value,
-}
-
-impl From<ModelRecord> for ModelVersionView {
-    fn from(m: ModelRecord) -> Self {
-        let ModelRecord {
-            version,
-            library_fingerprint,
-            skills,
-            summary,
-            run_id,
-            created_at,
-            active,
-        } = m;
-        ModelVersionView {
-            version,
-            library_fingerprint,
-            skills,
-            active,
-            run_id,
-            created_at,
-            summary,
-        }
+/// A stored model version as the wire shows it.
+fn model_view(m: ModelRecord) -> ModelVersionView {
+    let ModelRecord {
+        version,
+        library_fingerprint,
+        skills,
+        summary,
+        run_id,
+        created_at,
+        active,
+    } = m;
+    ModelVersionView {
+        version,
+        library_fingerprint,
+        skills,
+        active,
+        run_id,
+        created_at,
+        summary,
     }
 }
 
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum RunStatusView {
-    Running,
-    Succeeded,
-    Failed,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct RunView {
-    pub id: i64,
-    pub status: RunStatusView,
-    /// `startup`, `manual` or `library_change`.
-    pub trigger: String,
-    /// Iterations done so far (live while running).
-    pub iteration: usize,
-    pub iterations: usize,
-    /// Mean losses of the last iteration.
-    #[schema(schema_with = skillgraph_wire::docs::object_or_null)]
-    pub losses: Option<serde_json::Value>,
-    /// Loss curve: one `{iteration, losses}` point per iteration.
-    #[schema(value_type = Vec<Object>)]
-    pub curve: serde_json::Value,
-    pub library_fingerprint: String,
-    pub skills: usize,
-    #[schema(schema_with = skillgraph_wire::docs::object)]
-    pub config: serde_json::Value,
-    pub model_version: Option<String>,
-    pub error: Option<String>,
-    pub created_at: String,
-    pub finished_at: Option<String>,
-}
-
-impl From<RunRecord> for RunView {
-    fn from(r: RunRecord) -> Self {
-        let RunRecord {
-            id,
-            status,
-            trigger,
-            config,
-            library_fingerprint,
-            skills,
-            iteration,
-            iterations,
-            losses,
-            curve,
-            model_version,
-            error,
-            created_at,
-            finished_at,
-        } = r;
-        RunView {
-            id,
-            status: match status {
-                RunStatus::Running => RunStatusView::Running,
-                RunStatus::Succeeded => RunStatusView::Succeeded,
-                RunStatus::Failed => RunStatusView::Failed,
-            },
-            trigger,
-            iteration,
-            iterations,
-            losses,
-            curve,
-            library_fingerprint,
-            skills,
-            config,
-            model_version,
-            error,
-            created_at,
-            finished_at,
-        }
+/// A stored training run as the wire shows it.
+fn run_view(r: RunRecord) -> RunView {
+    let RunRecord {
+        id,
+        status,
+        trigger,
+        config,
+        library_fingerprint,
+        skills,
+        iteration,
+        iterations,
+        losses,
+        curve,
+        model_version,
+        error,
+        created_at,
+        finished_at,
+    } = r;
+    RunView {
+        id,
+        status: match status {
+            RunStatus::Running => RunStatusView::Running,
+            RunStatus::Succeeded => RunStatusView::Succeeded,
+            RunStatus::Failed => RunStatusView::Failed,
+        },
+        trigger,
+        iteration,
+        iterations,
+        losses,
+        curve,
+        library_fingerprint,
+        skills,
+        config,
+        model_version,
+        error,
+        created_at,
+        finished_at,
     }
 }
 
-/// The run in progress.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct TrainingView {
-    pub run_id: i64,
-    pub trigger: String,
-    pub iteration: usize,
-    pub iterations: usize,
-}
-
-impl From<LiveRun> for TrainingView {
-    fn from(r: LiveRun) -> Self {
-        TrainingView {
-            run_id: r.id,
-            trigger: r.trigger.as_str().into(),
-            iteration: r.iteration,
-            iterations: r.iterations,
-        }
+/// The run in progress as the wire shows it.
+fn training_view(r: LiveRun) -> TrainingView {
+    TrainingView {
+        run_id: r.id,
+        trigger: r.trigger.as_str().into(),
+        iteration: r.iteration,
+        iterations: r.iterations,
     }
-}
-
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum RetrainView {
-    Off,
-    Immediate,
-    Debounced,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct GraphStatusView {
-    /// A model is active: queries are answered.
-    pub ready: bool,
-    /// The version that answers queries.
-    pub active_version: Option<String>,
-    pub active: Option<ModelVersionView>,
-    /// Fingerprint of the current library.
-    pub library_fingerprint: String,
-    /// The active model was trained on another library (a retrain is due).
-    pub stale: bool,
-    pub active_skills: usize,
-    pub training: Option<TrainingView>,
-    /// When the graph is retrained after library changes.
-    pub retrain: RetrainView,
-}
-
-/// Body of `POST /v1/graph/train`.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-#[schema(example = json!({"config": {"iterations": 200, "seed": 7}}))]
-pub struct TrainRequest {
-    /// Overrides of the configured training protocol (any `TrainProtocol` fields).
-    #[serde(default)]
-    #[schema(schema_with = skillgraph_wire::docs::object_or_null)]
-    pub config: Option<serde_json::Value>,
-    /// Train from scratch; by default the run starts warm from the active model when the schema
-    /// and the encoder shape are unchanged.
-    #[serde(default)]
-    pub cold: bool,
-}
-
-/// Answer to `POST /v1/graph/train`.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct TrainAccepted {
-    pub run_id: i64,
-    /// Where to follow the run.
-    pub run: String,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct RunPage {
-    pub items: Vec<RunView>,
-    pub total: usize,
-    pub limit: usize,
-    pub offset: usize,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct VersionPage {
-    pub items: Vec<ModelVersionView>,
-    pub total: usize,
-    pub limit: usize,
-    pub offset: usize,
-}
-
-#[derive(Clone, Debug, Deserialize, IntoParams)]
-#[serde(deny_unknown_fields)]
-#[into_params(parameter_in = Query)]
-pub struct PageParams {
-    /// Page size, 1–500 (default 50).
-    pub limit: Option<usize>,
-    pub offset: Option<usize>,
 }
 
 /// The active model, whether it is stale, and the run in progress.
@@ -237,11 +106,11 @@ pub async fn status(
     Ok(Json(GraphStatusView {
         ready: s.active.is_some(),
         active_version: s.active.as_ref().map(|m| m.version.clone()),
-        active: s.active.map(Into::into),
+        active: s.active.map(model_view),
         library_fingerprint: s.library_fingerprint,
         stale,
         active_skills: s.active_skills,
-        training: s.training.map(Into::into),
+        training: s.training.map(training_view),
         retrain: match state.service.config().graph.retrain {
             RetrainPolicy::Off => RetrainView::Off,
             RetrainPolicy::Immediate => RetrainView::Immediate,
@@ -305,7 +174,7 @@ pub async fn runs(
     let (limit, offset) = page(p.limit, p.offset)?;
     let (items, total) = state.service.training_runs(limit, offset).await?;
     Ok(Json(RunPage {
-        items: items.into_iter().map(Into::into).collect(),
+        items: items.into_iter().map(run_view).collect(),
         total,
         limit,
         offset,
@@ -333,7 +202,7 @@ pub async fn run(
         detail: format!("training run `{id}` not found"),
     };
     let id: i64 = id.parse().map_err(|_| not_found())?;
-    Ok(Json(state.service.training_run(id).await?.into()))
+    Ok(Json(run_view(state.service.training_run(id).await?)))
 }
 
 /// Stored model versions, newest first.
@@ -355,7 +224,7 @@ pub async fn versions(
     let (limit, offset) = page(p.limit, p.offset)?;
     let (items, total) = state.service.model_versions(limit, offset).await?;
     Ok(Json(VersionPage {
-        items: items.into_iter().map(Into::into).collect(),
+        items: items.into_iter().map(model_view).collect(),
         total,
         limit,
         offset,
@@ -377,7 +246,9 @@ pub async fn version(
     State(state): State<AppState>,
     Path(version): Path<String>,
 ) -> Result<Json<ModelVersionView>, ApiError> {
-    Ok(Json(state.service.model_version(&version).await?.into()))
+    Ok(Json(model_view(
+        state.service.model_version(&version).await?,
+    )))
 }
 
 /// Makes a stored version the one that answers queries (atomic swap).
@@ -395,5 +266,5 @@ pub async fn activate(
     State(state): State<AppState>,
     Path(version): Path<String>,
 ) -> Result<Json<ModelVersionView>, ApiError> {
-    Ok(Json(state.service.activate(&version).await?.into()))
+    Ok(Json(model_view(state.service.activate(&version).await?)))
 }

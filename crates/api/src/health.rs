@@ -5,24 +5,11 @@ use axum::extract::State;
 use axum::http::header;
 use axum::response::IntoResponse;
 use axum::Json;
-use serde::{Deserialize, Serialize};
-use utoipa::ToSchema;
+use skillgraph_wire::health::{Health, Readiness};
+use skillgraph_wire::problem::Problem;
 
-use super::problem::{ApiError, Problem};
+use super::problem::ApiError;
 use super::AppState;
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct Health {
-    /// Always `ok`.
-    pub status: String,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct Readiness {
-    pub ready: bool,
-    /// The version that answers queries.
-    pub model_version: String,
-}
 
 /// The process is up and answering.
 #[utoipa::path(get, path = "/healthz", tag = "operations", responses((status = 200, description = "Alive", body = Health)))]

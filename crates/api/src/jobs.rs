@@ -7,7 +7,7 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 
 use super::extract::{parse_json, Authorized, JsonBody, Operate, QueryParams, Read, Work};
-use super::problem::{ApiError, Problem};
+use super::problem::ApiError;
 use super::skills::{read_multipart, skill_view};
 use super::{page, AppState};
 use skillgraph_service::jobs::Completion;
@@ -16,6 +16,7 @@ use skillgraph_wire::jobs::{
     ClaimRequest, ClaimResponse, CompletionForm, CompletionResponse, CompletionResult, FailRequest,
     HeartbeatRequest, HeartbeatResponse, JobListParams, JobPage, JobStatusView, JobView,
 };
+use skillgraph_wire::problem::Problem;
 
 /// A stored job state as the wire shows it.
 pub(super) fn job_status(s: JobStatus) -> JobStatusView {

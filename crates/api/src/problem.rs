@@ -1,13 +1,12 @@
-//! RFC 9457 problem details: the one HTTP error enum, its mapping from service errors, and the
-//! middleware that turns any other 4xx/5xx (405, 408, 413 from the layers) into a problem body.
+//! RFC 9457 problem details: the one HTTP error enum, its mapping from service errors onto
+//! [`Problem`] bodies, and the middleware that turns any other 4xx/5xx (405, 408, 413 from the
+//! layers) into a problem body.
 
 use axum::body::Body;
 use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
-use serde::{Deserialize, Serialize};
-use utoipa::ToSchema;
-
 use skillgraph_service::ServiceError;
+use skillgraph_wire::problem::Problem;
 
 /// Media type of every error body.
 pub const PROBLEM_JSON: &str = "application/problem+json";
@@ -17,20 +16,6 @@ const TYPE_PREFIX: &str = "urn:skillgraph:problem:";
 pub const RETRY_AFTER_SECONDS: u32 = 5;
 /// Longest detail text copied from a bare error body.
 const MAX_BARE_DETAIL: usize = 1024;
-
-/// An error response (RFC 9457).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
-pub struct Problem {
-    /// `urn:skillgraph:problem:<slug>`, e.g. `urn:skillgraph:problem:invalid-input`.
-    #[serde(rename = "type")]
-    pub kind: String,
-    pub title: String,
-    pub status: u16,
-    pub detail: String,
-    /// The offending request field (`task[2]`, `queries[3].family`, `weights`), when there is one.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub field: Option<String>,
-}
 
 /// Everything the HTTP layer answers with an error status.
 #[derive(Debug)]

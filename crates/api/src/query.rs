@@ -13,9 +13,10 @@ use skillgraph_wire::query::{
 
 use super::extract::{self, Authorized, JsonBody};
 use super::jobs::job_status;
-use super::problem::{ApiError, Problem};
+use super::problem::ApiError;
 use super::AppState;
 use skillgraph_service::jobs::Answer;
+use skillgraph_wire::problem::Problem;
 
 /// Response header naming the model version that answered.
 pub const MODEL_VERSION_HEADER: &str = "x-model-version";

@@ -7,95 +7,17 @@ use axum::extract::{FromRequest, Multipart, Path, Request, State};
 use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use serde::{Deserialize, Serialize};
-use skillgraph_graph::manifest::ClassValue;
-use utoipa::{IntoParams, ToSchema};
 
 use super::extract::{parse_json, Authorized, Operate, QueryParams, Read};
-use super::problem::{ApiError, Problem};
+use super::problem::ApiError;
 use super::{page, AppState};
 use skillgraph_service::library::{EnvRef, SkillUpload, TaskRef};
 use skillgraph_store::skills::{SkillFilter, SkillRecord, SkillStatus};
-use skillgraph_wire::skills::{SkillStatusView, SkillView, WeightsView};
-
-/// A new environment class, created with the skill.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct NewEnvClass {
-    /// Defaults to the skill's name.
-    #[serde(default)]
-    pub name: Option<String>,
-    #[schema(schema_with = skillgraph_wire::docs::class_features)]
-    pub features: BTreeMap<String, ClassValue>,
-}
-
-/// A new task class, created with the skill.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-pub struct NewTaskClass {
-    /// Defaults to the skill's name.
-    #[serde(default)]
-    pub name: Option<String>,
-    pub family: String,
-    #[schema(schema_with = skillgraph_wire::docs::class_features)]
-    pub features: BTreeMap<String, ClassValue>,
-}
-
-/// An existing environment class by name, or a new one.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(untagged)]
-pub enum EnvClassRef {
-    Named(String),
-    New(NewEnvClass),
-}
-
-/// An existing task class by name, or a new one.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(untagged)]
-pub enum TaskClassRef {
-    Named(String),
-    New(NewTaskClass),
-}
-
-/// The `metadata` part of a skill upload.
-#[derive(Clone, Debug, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields)]
-#[schema(example = json!({
-    "name": "floc_mid_fixed", "environment": "fixed",
-    "task": {"family": "flocking", "features": {"v_max": 1, "v_min": 0, "d_ref": 0.6, "r_perc": 3}},
-    "obs_dim": 28, "act_dim": 2, "provenance": "trained offline"
-}))]
-pub struct SkillMetadata {
-    /// Letters, digits, `_`, `-`, `.`; unique (retired skills keep their names).
-    pub name: String,
-    pub environment: EnvClassRef,
-    pub task: TaskClassRef,
-    #[schema(minimum = 1)]
-    pub obs_dim: usize,
-    #[schema(minimum = 1)]
-    pub act_dim: usize,
-    /// Evaluation metrics of the policy (any JSON object).
-    #[serde(default)]
-    #[schema(schema_with = skillgraph_wire::docs::object_or_null)]
-    pub metrics: Option<serde_json::Map<String, serde_json::Value>>,
-    #[serde(default)]
-    pub provenance: Option<String>,
-}
-
-/// The multipart body of `POST /v1/skills`.
-/// It documents the form; the handler reads the parts one by one.
-#[derive(ToSchema)]
-pub struct SkillUploadForm {
-    /// JSON: [`SkillMetadata`].
-    #[schema(value_type = String, content_media_type = "application/json")]
-    pub metadata: String,
-    /// Safetensors file with `actor.fc<k>.weight/bias` (and optionally `critic.fc<k>.…`), F32.
-    #[schema(value_type = String, format = Binary, content_media_type = "application/octet-stream")]
-    pub weights: Vec<u8>,
-    /// Training reward curve as CSV.
-    #[schema(value_type = Option<String>)]
-    pub curve: Option<String>,
-}
+use skillgraph_wire::problem::Problem;
+use skillgraph_wire::skills::{
+    EnvClassRef, NewEnvClass, NewTaskClass, SkillListParams, SkillMetadata, SkillPage,
+    SkillStatusView, SkillUploadForm, SkillView, StatusParam, TaskClassRef, WeightsView,
+};
 
 /// A stored skill as the wire shows it.
 pub(super) fn skill_view(s: SkillRecord) -> SkillView {
@@ -135,42 +57,6 @@ pub(super) fn skill_view(s: SkillRecord) -> SkillView {
         created_at,
         retired_at,
     }
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct SkillPage {
-    pub items: Vec<SkillView>,
-    /// Number of skills matching the filters.
-    pub total: usize,
-    pub limit: usize,
-    pub offset: usize,
-}
-
-#[derive(Clone, Copy, Debug, Default, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum StatusParam {
-    #[default]
-    Active,
-    Retired,
-    All,
-}
-
-#[derive(Clone, Debug, Deserialize, IntoParams)]
-#[serde(deny_unknown_fields)]
-#[into_params(parameter_in = Query)]
-pub struct SkillListParams {
-    /// `active` (default), `retired` or `all`.
-    #[param(inline)]
-    pub status: Option<StatusParam>,
-    pub family: Option<String>,
-    /// Environment class name.
-    pub environment: Option<String>,
-    /// Task class name.
-    pub task: Option<String>,
-    pub has_weights: Option<bool>,
-    /// Page size, 1–500 (default 50).
-    pub limit: Option<usize>,
-    pub offset: Option<usize>,
 }
 
 /// Reads a `multipart/form-data` body whose parts may only be the `allowed` names, each at

@@ -3,59 +3,34 @@
 
 use axum::extract::{Path, State};
 use axum::Json;
-use serde::{Deserialize, Serialize};
-use utoipa::ToSchema;
 
 use super::extract::{Authorized, Operate};
-use super::problem::{ApiError, Problem};
+use super::problem::ApiError;
 use super::AppState;
 use skillgraph_store::tokens::{Role, TokenRecord};
+use skillgraph_wire::problem::Problem;
+use skillgraph_wire::tokens::{RoleView, TokenList, TokenView};
 
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, ToSchema)]
-#[serde(rename_all = "snake_case")]
-pub enum RoleView {
-    Query,
-    Operator,
-    Worker,
-}
-
-/// A stored token.
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct TokenView {
-    pub id: i64,
-    pub name: String,
-    pub role: RoleView,
-    pub created_at: String,
-    /// When it was revoked; `null` while it is valid.
-    pub revoked_at: Option<String>,
-}
-
-impl From<TokenRecord> for TokenView {
-    fn from(t: TokenRecord) -> Self {
-        let TokenRecord {
-            id,
-            name,
-            role,
-            created_at,
-            revoked_at,
-        } = t;
-        TokenView {
-            id,
-            name,
-            role: match role {
-                Role::Query => RoleView::Query,
-                Role::Operator => RoleView::Operator,
-                Role::Worker => RoleView::Worker,
-            },
-            created_at,
-            revoked_at,
-        }
+/// A stored token as the wire shows it.
+fn token_view(t: TokenRecord) -> TokenView {
+    let TokenRecord {
+        id,
+        name,
+        role,
+        created_at,
+        revoked_at,
+    } = t;
+    TokenView {
+        id,
+        name,
+        role: match role {
+            Role::Query => RoleView::Query,
+            Role::Operator => RoleView::Operator,
+            Role::Worker => RoleView::Worker,
+        },
+        created_at,
+        revoked_at,
     }
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
-pub struct TokenList {
-    pub items: Vec<TokenView>,
 }
 
 /// Every stored token, oldest first.
@@ -70,7 +45,7 @@ pub async fn list(
 ) -> Result<Json<TokenList>, ApiError> {
     let items = state.service.tokens().await?;
     Ok(Json(TokenList {
-        items: items.into_iter().map(TokenView::from).collect(),
+        items: items.into_iter().map(token_view).collect(),
     }))
 }
 
@@ -94,5 +69,5 @@ pub async fn revoke(
         field: Some("id".into()),
         detail: format!("token `{id}` not found"),
     })?;
-    Ok(Json(state.service.revoke_token(id).await?.into()))
+    Ok(Json(token_view(state.service.revoke_token(id).await?)))
 }

@@ -4,8 +4,13 @@
 pub mod act;
 pub mod client;
 pub mod docs;
+pub mod graph;
+pub mod health;
 pub mod jobs;
+pub mod problem;
 pub mod query;
+pub mod schema;
 pub mod skills;
+pub mod tokens;
 
 pub use client::{Client, ClientError};
