@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use skillgraph_sim::episode::{learner_mean_reward, AdversarialEpisode};
+use skillgraph_sim::episode::{exchange_ratio, learner_mean_reward, AdversarialEpisode};
 use skillgraph_sim::metrics::mean_std;
 use skillgraph_sim::{render, BatchEnv, RedModel, SimConfig, Task};
 
@@ -153,13 +153,6 @@ impl Evaluation {
             Evaluation::Adversarial(a) => a.green_alive.mean - a.red_alive.mean,
         }
     }
-}
-
-/// Red health lost / green health lost over `episodes` (`None` if green lost none).
-pub fn exchange_ratio(episodes: &[AdversarialEpisode]) -> Option<f64> {
-    let red: f64 = episodes.iter().map(|e| e.red_damage).sum();
-    let green: f64 = episodes.iter().map(|e| e.green_damage).sum();
-    (green > 0.0).then(|| red / green)
 }
 
 /// Runs `cfg.episodes` deterministic episodes of `actor` in parallel (episode k seeded

@@ -1,6 +1,8 @@
 //! The deterministic actor μ of a skill for serving actions (`/v1/act`) and scripted rollouts:
-//! loaded from skill-file bytes, evaluated on a batch of observations with plain f32 matmuls.
+//! loaded from skill-file bytes, evaluated on a batch of observations with plain f32 matmuls;
+//! one actor or a blend of several as a simulator [`Controller`].
 
+use skillgraph_sim::policy::Controller;
 use skillgraph_sim::{Env, ACT_DIM};
 
 use crate::mlp::{Mlp, OutputActivation, Workspace};
@@ -149,6 +151,30 @@ pub fn blend_learner_rows(env: &Env, members: &[(&Policy, f64)]) -> Result<Vec<f
     Ok(actions)
 }
 
+/// `policy` acting for every row of the simulator's observations, as a [`Controller`].
+pub fn controller(policy: Policy) -> Controller {
+    Box::new(move |obs: &[f32], actions: &mut [f32]| {
+        // The simulator's observations are finite, which is all `act` checks.
+        if let Ok(out) = policy.act(obs) {
+            actions.copy_from_slice(&out);
+        }
+    })
+}
+
+/// The [`blend_with`] of `members` under `rule` acting for every row of the simulator's
+/// observations, as a [`Controller`]; the members must map the same dims.
+pub fn blend_controller(members: Vec<(Policy, f64)>, rule: BlendRule) -> Controller {
+    Box::new(move |obs: &[f32], actions: &mut [f32]| {
+        let refs: Vec<(&Policy, f64)> = members.iter().map(|(p, w)| (p, *w)).collect();
+        // Same dims and finite observations: blending cannot fail.
+        if let Ok(out) = blend_with(&refs, obs, rule) {
+            for (a, b) in actions.iter_mut().zip(out) {
+                *a = b as f32;
+            }
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -219,6 +245,26 @@ mod tests {
                 assert!((norm(k) - want).abs() < 1e-9, "{k:?} vs {want}");
             }
             assert!(norm(k) >= norm(s) - 1e-12);
+        }
+    }
+
+    #[test]
+    fn controllers_act_as_the_actor_and_as_the_blend() {
+        let (a, b) = (random_policy(4), random_policy(5));
+        let obs: Vec<f32> = (0..3 * 28).map(|i| (i as f32 * 0.21).sin()).collect();
+        let mut actions = vec![0.0f32; 3 * 2];
+        controller(a.clone())(&obs, &mut actions);
+        assert_eq!(actions, a.act(&obs).unwrap());
+        let members = [(&a, 0.25), (&b, 0.75)];
+        for rule in [BlendRule::Sum, BlendRule::NormPreserving] {
+            let want: Vec<f32> = blend_with(&members, &obs, rule)
+                .unwrap()
+                .into_iter()
+                .map(|x| x as f32)
+                .collect();
+            let mut blended = vec![0.0f32; 3 * 2];
+            blend_controller(vec![(a.clone(), 0.25), (b.clone(), 0.75)], rule)(&obs, &mut blended);
+            assert_eq!(blended, want);
         }
     }
 }

@@ -7,7 +7,7 @@ use std::path::Path;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use skillgraph_nn::optim::Adam;
-use skillgraph_sim::{SimConfig, Task, ACT_DIM};
+use skillgraph_sim::{SimConfig, SimError, Task, ACT_DIM};
 
 use crate::maddpg::{LearnerState, PAPER_LR_ACTOR, PAPER_LR_CRITIC};
 use crate::mlp::{Dense, Mlp, MlpSpec, NetShape, OutputActivation};
@@ -45,6 +45,17 @@ impl SkillMeta {
             task,
             training,
         }
+    }
+
+    /// The simulator the skill was trained in: the configuration recorded as `training.sim`
+    /// when there is one that parses, else the one its family and feature vectors describe.
+    pub fn sim_config(&self) -> Result<SimConfig, SimError> {
+        if let Some(sim) = self.training.get("sim") {
+            if let Ok(cfg) = serde_json::from_value::<SimConfig>(sim.clone()) {
+                return Ok(cfg);
+            }
+        }
+        SimConfig::from_features(&self.env, &self.family, &self.task)
     }
 }
 
@@ -547,6 +558,23 @@ mod tests {
         assert_eq!(meta.family, "flocking");
         assert_eq!(meta.env, [1.0, 6.0]);
         assert_eq!(meta.task, task);
+    }
+
+    #[test]
+    fn a_skill_meta_trained_in_a_recorded_simulator_gives_that_one_back() {
+        let task = [1.0, 0.0, 0.4, 3.0];
+        let mut sim = SimConfig::from_features(&[0.0, 6.0], "flocking", &task).unwrap();
+        sim.n_agents = 7;
+        let recorded = SkillMeta::of_sim(&sim, serde_json::json!({ "sim": sim }));
+        assert_eq!(recorded.sim_config().unwrap(), sim);
+        let features = SkillMeta::of_sim(&sim, serde_json::json!({ "sim": "unreadable" }));
+        let described = SimConfig::from_features(&[0.0, 6.0], "flocking", &task).unwrap();
+        assert_eq!(features.sim_config().unwrap(), described);
+        let unknown = SkillMeta {
+            family: "formation".into(),
+            ..features
+        };
+        assert!(unknown.sim_config().is_err());
     }
 
     fn meta() -> SkillMeta {

@@ -1,9 +1,11 @@
 //! One episode's figures (docs/training.md#evaluation): the flocking metrics averaged over its steps, the
-//! adversarial outcome, and a runner that plays an episode with any action function — a
-//! [`crate::policy::Controller`] or a trained actor.
+//! adversarial outcome, runners that play episodes with any action function — a
+//! [`crate::policy::Controller`] or a trained actor — and the summary of several episodes.
 
 use crate::config::Task;
 use crate::env::{Env, Outcome};
+use crate::metrics::mean_std;
+use crate::render::Frame;
 
 /// Averages per-step flocking figures over an episode (docs/training.md#evaluation: over agents and steps).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
@@ -125,5 +127,209 @@ pub fn run_episode(
     match env.config().task {
         Task::Flocking(_) => Episode::Flocking(flocking),
         Task::Adversarial(_) => Episode::Adversarial(AdversarialEpisode::from_env(env)),
+    }
+}
+
+/// Runs episode 0 from `reset(seed)` like [`run_episode`] and records its frames: the reset
+/// state and every `frame_every`-th step (none when `frame_every` is `None`).
+pub fn record_episode(
+    env: &mut Env,
+    seed: u64,
+    policy: &mut dyn FnMut(&[f32], &mut [f32]),
+    frame_every: Option<u32>,
+) -> (Episode, Vec<Frame>) {
+    let mut frames = Vec::new();
+    env.reset(seed);
+    if frame_every.is_some() {
+        frames.push(Frame::capture(env));
+    }
+    let episode = run_episode(env, seed, policy, |env| {
+        if frame_every.is_some_and(|k| env.info().step % k == 0) {
+            frames.push(Frame::capture(env));
+        }
+    });
+    (episode, frames)
+}
+
+/// Runs `count` episodes, episode k from `reset(first_seed + k)`, hands each one's figures to
+/// `on_episode(k, seed, &episode)` as it ends, and returns them in order.
+pub fn run_episodes(
+    env: &mut Env,
+    first_seed: u64,
+    count: u32,
+    policy: &mut dyn FnMut(&[f32], &mut [f32]),
+    mut on_episode: impl FnMut(u32, u64, &Episode),
+) -> Vec<Episode> {
+    (0..count)
+        .map(|k| {
+            let seed = first_seed + u64::from(k);
+            let episode = run_episode(env, seed, policy, |_| {});
+            on_episode(k, seed, &episode);
+            episode
+        })
+        .collect()
+}
+
+/// Red health lost / green health lost over `episodes` (`None` if green lost none).
+pub fn exchange_ratio(episodes: &[AdversarialEpisode]) -> Option<f64> {
+    let red: f64 = episodes.iter().map(|e| e.red_damage).sum();
+    let green: f64 = episodes.iter().map(|e| e.green_damage).sum();
+    (green > 0.0).then(|| red / green)
+}
+
+/// One figure's mean and (population) standard deviation over episodes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FigureStat {
+    pub name: &'static str,
+    pub mean: f64,
+    pub std: f64,
+}
+
+/// Several episodes' figures: flocking distance, distance error, order and mean reward, or,
+/// when any episode is adversarial, the win rate, survivors and kills of the adversarial ones
+/// and their [`exchange_ratio`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeSummary {
+    pub episodes: usize,
+    pub figures: Vec<FigureStat>,
+    pub adversarial: bool,
+    pub exchange_ratio: Option<f64>,
+}
+
+/// The [`EpisodeSummary`] of `episodes`.
+pub fn summarise(episodes: &[Episode]) -> EpisodeSummary {
+    let stat = |name: &'static str, values: Vec<f64>| {
+        let (mean, std) = mean_std(&values);
+        FigureStat { name, mean, std }
+    };
+    let mut flocking = Vec::new();
+    let mut adversarial = Vec::new();
+    for episode in episodes {
+        match episode {
+            Episode::Flocking(f) => flocking.push(*f),
+            Episode::Adversarial(a) => adversarial.push(*a),
+        }
+    }
+    let figures = if adversarial.is_empty() {
+        vec![
+            stat("distance", flocking.iter().map(|f| f.distance).collect()),
+            stat(
+                "distance_error",
+                flocking.iter().map(|f| f.distance_error).collect(),
+            ),
+            stat("order", flocking.iter().map(|f| f.order).collect()),
+            stat(
+                "mean_reward",
+                flocking.iter().map(|f| f.mean_reward).collect(),
+            ),
+        ]
+    } else {
+        let pick = |f: fn(&AdversarialEpisode) -> f64| adversarial.iter().map(f).collect();
+        vec![
+            stat("win_rate", pick(|a| f64::from(u8::from(a.win)))),
+            stat("green_alive", pick(|a| f64::from(a.green_alive))),
+            stat("red_alive", pick(|a| f64::from(a.red_alive))),
+            stat("kills", pick(|a| f64::from(a.kills))),
+        ]
+    };
+    EpisodeSummary {
+        episodes: episodes.len(),
+        figures,
+        adversarial: !adversarial.is_empty(),
+        exchange_ratio: exchange_ratio(&adversarial),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::SimConfig;
+    use crate::policy;
+
+    fn flocking_env() -> Env {
+        let mut cfg =
+            SimConfig::from_features(&[1.0, 6.0], "flocking", &[1.0, 0.0, 0.4, 3.0]).unwrap();
+        cfg.n_agents = 6;
+        cfg.episode_len = 12;
+        Env::new(cfg).unwrap()
+    }
+
+    #[test]
+    fn run_episodes_seeds_episode_k_with_first_seed_plus_k() {
+        let mut env = flocking_env();
+        let mut random = policy::random(3);
+        let mut seen = Vec::new();
+        let episodes = run_episodes(&mut env, 10, 3, &mut random, |k, seed, _| {
+            seen.push((k, seed))
+        });
+        assert_eq!(seen, [(0, 10), (1, 11), (2, 12)]);
+        assert_eq!(episodes.len(), 3);
+        let mut scripted = policy::scripted(env.config());
+        let again = run_episode(&mut env, 11, &mut scripted, |_| {});
+        let mut scripted = policy::scripted(env.config());
+        let listed = run_episodes(&mut env, 11, 1, &mut scripted, |_, _, _| {});
+        assert_eq!(listed, [again]);
+    }
+
+    #[test]
+    fn record_episode_keeps_the_reset_state_and_every_kth_step() {
+        let mut env = flocking_env();
+        let mut scripted = policy::scripted(env.config());
+        let (episode, frames) = record_episode(&mut env, 5, &mut scripted, Some(4));
+        assert_eq!(frames.len(), 1 + 12 / 4);
+        let mut scripted = policy::scripted(env.config());
+        assert_eq!(episode, run_episode(&mut env, 5, &mut scripted, |_| {}));
+        let (_, none) = record_episode(&mut env, 5, &mut scripted, None);
+        assert!(none.is_empty());
+    }
+
+    #[test]
+    fn summary_of_flocking_episodes_is_the_mean_and_spread_of_each_figure() {
+        let episode = |distance: f64| {
+            Episode::Flocking(FlockingEpisode {
+                steps: 10,
+                distance,
+                distance_error: 0.1,
+                order: 0.9,
+                mean_reward: -1.0,
+            })
+        };
+        let summary = summarise(&[episode(1.0), episode(3.0)]);
+        assert_eq!(summary.episodes, 2);
+        assert!(!summary.adversarial);
+        assert_eq!(summary.exchange_ratio, None);
+        let names: Vec<&str> = summary.figures.iter().map(|f| f.name).collect();
+        assert_eq!(
+            names,
+            ["distance", "distance_error", "order", "mean_reward"]
+        );
+        assert_eq!(
+            (summary.figures[0].mean, summary.figures[0].std),
+            (2.0, 1.0)
+        );
+    }
+
+    #[test]
+    fn summary_of_adversarial_episodes_has_the_win_rate_and_exchange_ratio() {
+        let episode = |win: bool, red_damage: f64| {
+            Episode::Adversarial(AdversarialEpisode {
+                win,
+                outcome: None,
+                green_alive: 4,
+                red_alive: u32::from(!win),
+                kills: 3,
+                losses: 1,
+                self_damage: 0.2,
+                time: 10.0,
+                steps: 100,
+                green_damage: 2.0,
+                red_damage,
+            })
+        };
+        let summary = summarise(&[episode(true, 6.0), episode(false, 2.0)]);
+        assert!(summary.adversarial);
+        assert_eq!(summary.figures[0].name, "win_rate");
+        assert_eq!(summary.figures[0].mean, 0.5);
+        assert_eq!(summary.exchange_ratio, Some(2.0));
     }
 }
