@@ -7,8 +7,9 @@ use anyhow::Context;
 use clap::Subcommand;
 use indicatif::MultiProgress;
 
-use crate::cli::graph::{model_for, Paths, QueryArgs};
-use crate::cli::skill::{describe, progress_bar, round_message};
+use crate::cli::graph::query::QueryArgs;
+use crate::cli::graph::{model_for, Paths};
+use crate::cli::skill::report::{describe, progress_bar, round_message};
 use crate::cli::InputError;
 use crate::graph::query::ParsedQuery;
 use crate::graph::schema::Feature;

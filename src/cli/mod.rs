@@ -37,7 +37,7 @@ pub enum Command {
         command: graph::GraphCommand,
     },
     /// Rank the skills for an environment + task and decide select / blend / refine.
-    Query(graph::QueryCommand),
+    Query(graph::query::QueryCommand),
     /// Train the skill library's skills and report their evaluation against the bars.
     Library {
         #[command(subcommand)]
@@ -83,7 +83,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> i32 {
     let result = match cli.command {
         Command::Graph { command } => graph::run(command),
-        Command::Query(command) => graph::run_query(command),
+        Command::Query(command) => graph::query::run_query(command),
         Command::Library { command } => library::run(command),
         Command::Sim { command } => sim::run(command),
         Command::Scenario { command } => scenario::run(command),

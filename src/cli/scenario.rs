@@ -104,7 +104,7 @@ pub fn options(args: RunArgs) -> Result<Options, InputError> {
         limits,
         out: args.out,
         gif: args.gif,
-        red: crate::cli::sim::parse_red(&args.red)?,
+        red: crate::cli::sim::flags::parse_red(&args.red)?,
     })
 }
 
