@@ -7,8 +7,9 @@
   (env-steps/s; ``…_agent_steps_per_s`` counts the 50 rows of each);
 - ``native_…``: the same figures of ``skillgraph bench sim`` (``--skillgraph`` or
   ``$SKILLGRAPH_BIN``), and the ratios Python / native;
-- ``vmas_flocking_batch64_steps_per_s``: VMAS's flocking scenario on CPU, when ``vmas`` and
-  torch are installed.
+- ``vmas_flocking_batch64_steps_per_s``: VMAS's ``flocking`` scenario (another task with its
+  own dynamics, obstacles and lidar) with the same envs × agents, zero actions, on the CPU, when
+  ``vmas`` and torch are installed; ``--vmas-steps`` timed steps, best of ``--vmas-repeats``.
 
 Both sides run the flocking task ``(1, 0, 0.6, 3)`` in the periodic 6 m arena with 50 agents,
 reset whenever an episode ends, each figure the best of ``--repeats`` timed runs."""
@@ -102,6 +103,8 @@ def native(binary: Path, n_envs: int, steps: int, warmup: int, repeats: int) -> 
 
 
 def vmas_flocking(n_envs: int, agents: int, steps: int, repeats: int) -> Optional[float]:
+    """VMAS's ``flocking`` scenario (its own dynamics, obstacles and lidar: a different task
+    than ours, timed for scale) with ``n_agents`` agents, zero actions, on the CPU."""
     try:
         import torch
         import vmas
@@ -111,8 +114,7 @@ def vmas_flocking(n_envs: int, agents: int, steps: int, repeats: int) -> Optiona
                         n_agents=agents)
     env.reset()
     zero = [torch.zeros(n_envs, 2) for _ in range(agents)]
-    for _ in range(5):
-        env.step(zero)
+    env.step(zero)
 
     def rate() -> float:
         start = time.perf_counter()
@@ -140,6 +142,9 @@ def main(argv: Optional[list[str]] = None) -> None:
     p.add_argument("--envs", type=int, default=64, help="envs in the batch figures")
     p.add_argument("--agents", type=int, default=50)
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--vmas-steps", type=int, default=5,
+                   help="timed steps of VMAS (a step of 64 envs x 50 agents takes seconds on a CPU)")
+    p.add_argument("--vmas-repeats", type=int, default=1)
     p.add_argument("--skillgraph", help="the skillgraph binary for the native figures")
     args = p.parse_args(argv)
 
@@ -170,7 +175,7 @@ def main(argv: Optional[list[str]] = None) -> None:
         line("py_pettingzoo_vs_native_ratio", zero / single, "ratio")
         line(f"py_batch{e}_vs_native_ratio", batched / many, "ratio")
 
-    vmas = vmas_flocking(e, n, batch_steps, args.repeats)
+    vmas = vmas_flocking(e, n, args.vmas_steps, args.vmas_repeats)
     if vmas is None:
         print("no VMAS figure: vmas and torch are not installed", file=sys.stderr)
     else:
