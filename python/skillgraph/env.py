@@ -85,6 +85,9 @@ class SwarmParallelEnv(ParallelEnv[str, Obs, Action]):
         count = self.sim.n_green - first
         self.possible_agents = [f"agent_{i}" for i in range(count)]
         self.rows = {a: first + i for i, a in enumerate(self.possible_agents)}
+        # The learning team's rows are contiguous: while all of it plays, its buffers are one
+        # slice of the simulator's.
+        self._team = slice(first, first + count)
         self.agents = []
         obs_space = spaces.Box(-np.inf, np.inf, (self.sim.obs_dim,), np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self.sim.act_dim,), np.float32)
@@ -107,9 +110,7 @@ class SwarmParallelEnv(ParallelEnv[str, Obs, Action]):
         self.sim.reset(_random_seed() if seed is None else int(seed))
         self.agents = list(self.possible_agents)
         self.step_info = self.sim.info()
-        obs = self.sim.obs()
-        rows = self.rows
-        return {a: obs[rows[a]] for a in self.agents}, {a: {} for a in self.agents}
+        return dict(zip(self.agents, self.sim.obs()[self._team])), {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, Action]) -> tuple[
         dict[str, Obs],
@@ -121,25 +122,29 @@ class SwarmParallelEnv(ParallelEnv[str, Obs, Action]):
         buf = self._actions
         buf.fill(0.0)
         if actions:
-            rows = [self.rows[a] for a in actions]
-            buf[rows] = np.asarray(list(actions.values()), dtype=np.float32).reshape(len(rows), -1)
+            values = np.asarray(list(actions.values()), dtype=np.float32).reshape(len(actions), -1)
+            if list(actions) == self.possible_agents:
+                buf[self._team] = values
+            else:
+                buf[[self.rows[a] for a in actions]] = values
         self.sim.step(buf)
         info = self.step_info = self.sim.info()
-        obs, rewards, alive = self.sim.obs(), self.sim.rewards().tolist(), self.sim.alive().tolist()
+        live = self.agents
+        team = self._team if len(live) == len(self.possible_agents) else [self.rows[a] for a in live]
+        obs, rewards = self.sim.obs()[team], self.sim.rewards()[team].tolist()
+        alive = self.sim.alive()[team].tolist()
         done = info["done"]
         # Flocking ends at the length limit (a truncation); adversarial at an elimination
-        # (terminal for everyone) or at the length limit.
+        # (terminal for everyone) or at the length limit. An agent plays on while it is alive
+        # and the episode is not done.
         timeout = done and info["outcome"] in (None, "timeout")
-        live = self.agents
-        out_obs, out_rew, term, trunc = {}, {}, {}, {}
-        for a in live:
-            r = self.rows[a]
-            out_obs[a] = obs[r]
-            out_rew[a] = rewards[r]
-            term[a] = not alive[r] or (done and not timeout)
-            trunc[a] = timeout and alive[r]
-        self.agents = [a for a in live if not (term[a] or trunc[a])]
-        return out_obs, out_rew, term, trunc, {a: {} for a in live}
+        if done and not timeout:
+            term = dict.fromkeys(live, True)
+        else:
+            term = dict(zip(live, [not a for a in alive]))
+        trunc = dict(zip(live, alive)) if timeout else dict.fromkeys(live, False)
+        self.agents = [] if done else [a for a, playing in zip(live, alive) if playing]
+        return dict(zip(live, obs)), dict(zip(live, rewards)), term, trunc, {a: {} for a in live}
 
     def render(self) -> Optional[npt.NDArray[np.uint8]]:
         if self.render_mode is None:
