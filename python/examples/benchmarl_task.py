@@ -6,8 +6,8 @@ Needs torch, torchrl and benchmarl. ``SkillgraphTask.FLOCKING`` (or ``.ADVERSARI
 ``get_task(config=...)``, the config being :func:`skillgraph.env.parallel_env`'s keyword
 arguments, is a task like BenchMARL's own: each env is ``parallel_env`` in TorchRL's
 ``PettingZooWrapper``, and BenchMARL runs ``n_envs_per_worker`` of them in a ``SerialEnv``. The
-experiment runs on the CPU with small batches, no evaluation and no loggers, and prints what it
-collected.
+experiment runs on the CPU with small batches and no loggers, evaluates (and renders) one
+episode after the first and the last iteration, and prints what it collected.
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ from typing import Callable, Dict, List, Optional
 
 from benchmarl.algorithms import MappoConfig
 from benchmarl.environments import Task, TaskClass
-from benchmarl.experiment import Experiment, ExperimentConfig
+from benchmarl.experiment import Callback, Experiment, ExperimentConfig
 from benchmarl.models import MlpConfig
+from tensordict import TensorDictBase
 from torchrl.data import Composite
 from torchrl.envs import EnvBase
 from torchrl.envs.libs.pettingzoo import PettingZooWrapper
@@ -30,10 +31,11 @@ from skillgraph.env import parallel_env
 class SkillgraphTaskClass(TaskClass):
     """A BenchMARL task over :func:`skillgraph.env.parallel_env`; ``config`` is its keyword
     arguments, ``max_steps`` included (the evaluation rollouts' length); ``family`` is the
-    task's name, lower case, when the config leaves it out."""
+    task's name, lower case, and ``render_mode`` ``"rgb_array"`` (for BenchMARL's evaluation
+    videos), when the config leaves them out."""
 
     def env_kwargs(self) -> dict:
-        return {"family": self.name.lower(), **self.config}
+        return {"family": self.name.lower(), "render_mode": "rgb_array", **self.config}
 
     def get_env_fun(
         self, num_envs: int, continuous_actions: bool, seed: Optional[int], device
@@ -99,6 +101,13 @@ class SkillgraphTask(Task):
         return SkillgraphTaskClass
 
 
+class PrintEvaluation(Callback):
+    def on_evaluation_end(self, rollouts: List[TensorDictBase]) -> None:
+        for rollout in rollouts:
+            reward = rollout.get(("next", "agent", "reward")).sum(0).mean()
+            print(f"evaluation: {rollout.batch_size[0]} steps, mean agent return {float(reward):.4f}")
+
+
 def experiment_config(envs: int, steps: int, iters: int, folder: str) -> ExperimentConfig:
     config = ExperimentConfig.get_from_yaml()
     config.sampling_device = config.train_device = config.buffer_device = "cpu"
@@ -107,8 +116,11 @@ def experiment_config(envs: int, steps: int, iters: int, folder: str) -> Experim
     config.on_policy_collected_frames_per_batch = envs * steps
     config.on_policy_n_minibatch_iters = 1
     config.on_policy_minibatch_size = steps
-    config.evaluation, config.render = False, False
-    config.loggers, config.create_json = [], False
+    # One evaluation episode, rendered, after the first and the last iteration (BenchMARL
+    # evaluates only with a logger or its json file: the json goes to the temporary folder).
+    config.evaluation, config.render, config.evaluation_episodes = True, True, 1
+    config.evaluation_interval = iters * envs * steps
+    config.loggers, config.create_json = [], True
     config.save_folder, config.checkpoint_interval, config.checkpoint_at_end = folder, 0, False
     return config
 
@@ -136,6 +148,7 @@ def main() -> None:
             model_config=MlpConfig.get_from_yaml(),
             seed=args.seed,
             config=experiment_config(args.envs, args.steps, args.iters, folder),
+            callbacks=[PrintEvaluation()],
         )
         print("groups:", {g: len(a) for g, a in experiment.group_map.items()},
               "max_steps:", experiment.max_steps)

@@ -62,3 +62,4 @@ def test_benchmarl_task() -> None:
     out = run("benchmarl_task.py", "--agents", "6", "--steps", "20", "--envs", "2", "--iters", "2")
     assert "groups: {'agent': 5} max_steps: 20" in out
     assert "2 iterations, 80 frames" in out
+    assert out.count("evaluation: 20 steps, mean agent return") == 2
