@@ -104,8 +104,8 @@ pub fn number(v: f64) -> String {
             grouped
         };
     }
-    if v == 0.0 {
-        return "0".into();
+    if v.fract() == 0.0 {
+        return format!("{v:.0}");
     }
     let decimals = (2 - v.abs().log10().floor() as i32).max(0) as usize;
     format!("{v:.decimals$}")
@@ -323,6 +323,8 @@ mod tests {
         assert_eq!(number(1234567.0), "1 234 567");
         assert_eq!(number(0.9434), "0.943");
         assert_eq!(number(17.43), "17.4");
+        assert_eq!(number(24.0), "24");
+        assert_eq!(number(0.0), "0");
         assert_eq!(number(0.000123), "0.000123");
     }
 
