@@ -221,8 +221,24 @@ async fn run_job(
                     lease_token: lease.clone(),
                     progress: report,
                 };
-                if let Err(e) = with_retries(|| client.heartbeat(job.id, &body)).await {
-                    tracing::warn!(job_id = job.id, error = %e, "the judgement was not reported");
+                match with_retries(|| client.heartbeat(job.id, &body))
+                    .await
+                    .map(|ack| ack.proceed)
+                {
+                    Ok(true) => {}
+                    // Cancelled, or the lease went to another worker, while the judgement ran.
+                    Ok(false)
+                    | Err(ClientError::Status {
+                        status: StatusCode::CONFLICT | StatusCode::NOT_FOUND,
+                        ..
+                    }) => {
+                        return Ok(JobOutcome::Abandoned(
+                            "the job was cancelled or its lease was taken over".to_string(),
+                        ))
+                    }
+                    Err(e) => {
+                        tracing::warn!(job_id = job.id, error = %e, "the judgement was not reported")
+                    }
                 }
                 if !o.admit.admits(judgement) {
                     let reason = format!(
