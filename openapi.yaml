@@ -766,6 +766,62 @@ paths:
           $ref: '#/components/responses/Problem'
       security:
       - bearer: []
+  /v1/jobs/{id}/qualification:
+    post:
+      tags:
+      - jobs
+      summary: |-
+        Worker protocol: reports a qualify job's figures. The service checks them against the
+        library's bar at the job's target; a skill that passes is admitted and the graph retrained
+        with it. Repeating the report with the same lease returns the same result.
+      operationId: qualification
+      parameters:
+      - name: id
+        in: path
+        description: Job id
+        required: true
+        schema:
+          type: integer
+          format: int64
+      requestBody:
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/QualificationRequest'
+        required: true
+      responses:
+        '200':
+          description: The job and the qualified skill
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/CompletionResponse'
+        '401':
+          $ref: '#/components/responses/Problem'
+        '403':
+          $ref: '#/components/responses/Problem'
+        '404':
+          description: No such job
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: Not a qualify job, the lease is no longer valid, or the job is not running
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '422':
+          description: Invalid figures (the field is named)
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
+      - bearer: []
   /v1/query:
     post:
       tags:
@@ -1034,7 +1090,9 @@ paths:
       - skills
       summary: |-
         Uploads a skill: metadata, safetensors weights (shape-checked against obs/act dims) and an
-        optional reward curve, stored in one transaction.
+        optional reward curve, stored in one transaction. The skill is `pending` (listed, not
+        answered) until a worker's qualification in the simulator passes the library's bar at its
+        class, unless the metadata forces it.
       operationId: upload
       requestBody:
         content:
@@ -1151,6 +1209,48 @@ paths:
           $ref: '#/components/responses/Problem'
       security:
       - {}
+      - bearer: []
+  /v1/skills/{name}/force:
+    post:
+      tags:
+      - skills
+      summary: |-
+        Forces a pending skill into the library without (or against) its qualification; logged and
+        shown with the skill as `admission.forced_by`.
+      operationId: force
+      parameters:
+      - name: name
+        in: path
+        description: Skill name
+        required: true
+        schema:
+          type: string
+      responses:
+        '200':
+          description: The forced skill
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SkillView'
+        '401':
+          $ref: '#/components/responses/Problem'
+        '403':
+          $ref: '#/components/responses/Problem'
+        '404':
+          description: No such skill
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '409':
+          description: The skill is not pending
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        default:
+          $ref: '#/components/responses/Problem'
+      security:
       - bearer: []
   /v1/skills/{name}/retire:
     post:
@@ -1418,6 +1518,29 @@ components:
           items:
             $ref: '#/components/schemas/MemberView'
           description: The skills that acted and their weights.
+    AdmissionStateView:
+      type: string
+      description: Whether the graph may answer a skill (docs/service.md#admission).
+      enum:
+      - pending
+      - admitted
+      - forced
+    AdmissionView:
+      type: object
+      required:
+      - state
+      properties:
+        forced_by:
+          type:
+          - string
+          - 'null'
+          description: Who forced the skill, and when.
+        qualification:
+          type:
+          - object
+          - 'null'
+        state:
+          $ref: '#/components/schemas/AdmissionStateView'
     BatchRequest:
       type: object
       description: A batch of queries, answered by one model version.
@@ -1748,6 +1871,12 @@ components:
           description: '`false` once the job was cancelled: stop working on it.'
         job:
           $ref: '#/components/schemas/JobView'
+    JobKindView:
+      type: string
+      description: What a job asks of a worker.
+      enum:
+      - refine
+      - qualify
     JobPage:
       type: object
       required:
@@ -1800,9 +1929,12 @@ components:
       - cancelled
     JobView:
       type: object
-      description: 'A refine job: fine-tune `base_skill` on the queried environment and task.'
+      description: |-
+        A worker job: fine-tune `base_skill` on the queried environment and task (`refine`), or
+        evaluate the uploaded `base_skill` at its class (`qualify`).
       required:
       - id
+      - kind
       - status
       - base_skill
       - family
@@ -1830,7 +1962,7 @@ components:
           description: Target environment features in schema order.
         episodes:
           type: integer
-          description: Episode budget of the fine-tuning.
+          description: Episode budget of the fine-tuning, or evaluation episodes of a qualification.
           minimum: 0
         error:
           type:
@@ -1841,6 +1973,8 @@ components:
         id:
           type: integer
           format: int64
+        kind:
+          $ref: '#/components/schemas/JobKindView'
         lease_expires_at:
           type:
           - string
@@ -1858,7 +1992,7 @@ components:
           type:
           - string
           - 'null'
-          description: The skill the job added.
+          description: The skill the job added (refine) or qualified (qualify).
         status:
           $ref: '#/components/schemas/JobStatusView'
         task:
@@ -1937,6 +2071,28 @@ components:
         type:
           type: string
           description: '`urn:skillgraph:problem:<slug>`, e.g. `urn:skillgraph:problem:invalid-input`.'
+    QualificationRequest:
+      type: object
+      description: 'Body of `POST /v1/jobs/{id}/qualification`: a qualify job''s figures.'
+      required:
+      - lease_token
+      - evaluation
+      - first_seed
+      - episodes
+      properties:
+        episodes:
+          type: integer
+          minimum: 1
+        evaluation:
+          type: object
+        first_seed:
+          type: integer
+          format: int64
+          description: Seed of the first evaluation episode (episode k uses `first_seed + k`).
+          minimum: 0
+        lease_token:
+          type: string
+      additionalProperties: false
     QueryRequest:
       type: object
       description: An environment + task query (docs/model.md#decision-rule).
@@ -2259,12 +2415,15 @@ components:
       - obs_dim
       - act_dim
       - status
+      - admission
       - has_curve
       - created_at
       properties:
         act_dim:
           type: integer
           minimum: 0
+        admission:
+          $ref: '#/components/schemas/AdmissionView'
         created_at:
           type: string
         environment:

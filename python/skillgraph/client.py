@@ -29,6 +29,7 @@ ROUTES = {
     "skill": ("GET", "/v1/skills/{name}"),
     "weights": ("GET", "/v1/skills/{name}/weights"),
     "upload": ("POST", "/v1/skills"),
+    "force": ("POST", "/v1/skills/{name}/force"),
     "jobs": ("GET", "/v1/jobs"),
     "job": ("GET", "/v1/jobs/{id}"),
 }
@@ -150,6 +151,9 @@ class SkillInfo:
     metrics: Optional[dict[str, Any]] = None
     provenance: Optional[str] = None
     retired_at: Optional[str] = None
+    admission: Optional[dict[str, Any]] = None
+    """``state`` (``pending``, ``admitted`` or ``forced``), the worker's ``qualification`` and
+    ``forced_by``: an uploaded skill is answered only once admitted or forced."""
 
     @classmethod
     def parse(cls, body: Mapping[str, Any]) -> "SkillInfo":
@@ -177,6 +181,8 @@ class Job:
     attempts: int
     created_at: str
     updated_at: str
+    kind: str = "refine"
+    """``refine`` (fine-tune ``base_skill`` for the target) or ``qualify`` (evaluate an upload)."""
     extra: dict[str, Any] = field(default_factory=dict)
     """The optional fields (``error``, ``progress``, ``result_skill``, lease)."""
 
@@ -184,7 +190,7 @@ class Job:
     def parse(cls, body: Mapping[str, Any]) -> "Job":
         names = [n for n in cls.__dataclass_fields__ if n != "extra"]
         return cls(
-            **{n: body[n] for n in names},
+            **{n: body[n] for n in names if n in body},
             extra={k: v for k, v in body.items() if k not in names},
         )
 
@@ -408,10 +414,16 @@ class Client:
         )
         return SkillInfo.parse(json.loads(data))
 
+    def force(self, name: str) -> SkillInfo:
+        """Admits a pending skill without its qualification (``POST /v1/skills/{name}/force``, an
+        operator token); the service logs it and shows it as ``admission["forced_by"]``."""
+        data, _ = self._request("force", path_args={"name": name})
+        return SkillInfo.parse(json.loads(data))
+
     def jobs(
         self, status: Optional[str] = None, limit: Optional[int] = None, offset: Optional[int] = None
     ) -> Page:
-        """One page of refine jobs, newest first (``GET /v1/jobs``); ``items`` are :class:`Job`."""
+        """One page of jobs (refine and qualify), newest first (``GET /v1/jobs``); ``items`` are :class:`Job`."""
         body = self._json("jobs", params=dict(status=status, limit=limit, offset=offset))
         return Page([Job.parse(j) for j in body["items"]], body["total"], body["limit"], body["offset"])
 

@@ -84,11 +84,21 @@ def test_upload_and_jobs(server) -> None:
     assert (stored.name, stored.has_curve, stored.weights is not None) == ("python_upload", True, True)
     assert operator.skill("python_upload").provenance == "python client test"
     assert operator.weights("python_upload") == weights
+    # Pending until a worker qualifies it (this server runs none), with its qualify job queued.
+    assert stored.admission is not None and stored.admission["state"] == "pending"
     with pytest.raises(ApiError) as err:
         operator.upload(metadata, weights)
     assert err.value.status == 409
     page = operator.jobs(limit=10)
     assert page.limit == 10 and all(isinstance(j, Job) for j in page.items)
+    assert [(j.kind, j.status) for j in page.items if j.base_skill == "python_upload"] == [
+        ("qualify", "queued")
+    ]
+    forced = operator.force("python_upload")
+    assert forced.admission["state"] == "forced" and forced.admission["forced_by"]
+    with pytest.raises(ApiError) as err:
+        operator.force("python_upload")
+    assert err.value.status == 409
 
 
 def test_problems_become_api_errors_with_status_field_and_detail(server) -> None:

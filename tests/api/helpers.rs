@@ -598,10 +598,13 @@ pub fn skill_weights(obs_dim: usize, act_dim: usize) -> Vec<u8> {
     safetensors::serialize(views, None).unwrap()
 }
 
-/// Metadata of a flocking skill on the fixed environment with its own task class at
-/// (d_ref, r_perc).
+/// Upload metadata of a flocking skill in the fixed arena with its own task class at
+/// (d_ref, r_perc), forced into the library: the tests
+/// using it are about uploads and the library's life cycle, so the skill is answered at once
+/// (admission by qualification has tests of its own, `admission.rs`).
 pub fn flocking_skill(name: &str, d_ref: f64, r_perc: f64) -> Value {
     json!({
+        "force": true,
         "name": name,
         "environment": "fixed",
         "task": {"family": "flocking", "features": {"v_max": 1, "v_min": 0, "d_ref": d_ref, "r_perc": r_perc}},

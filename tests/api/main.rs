@@ -2,6 +2,7 @@
 //! free port with a fresh data directory (`helpers::spawn_app`) or runs the binary as a child.
 
 mod act;
+mod admission;
 mod auth;
 mod bad_input;
 mod durability;

@@ -11,10 +11,12 @@ use super::problem::ApiError;
 use super::skills::{read_multipart, skill_view};
 use super::{page, AppState};
 use skillgraph_service::jobs::Completion;
-use skillgraph_store::jobs::{JobRecord, JobStatus};
+use skillgraph_service::admission::QualificationReport;
+use skillgraph_store::jobs::{JobKind, JobRecord, JobStatus};
 use skillgraph_wire::jobs::{
     ClaimRequest, ClaimResponse, CompletionForm, CompletionResponse, CompletionResult, FailRequest,
-    HeartbeatRequest, HeartbeatResponse, JobListParams, JobPage, JobStatusView, JobView,
+    HeartbeatRequest, HeartbeatResponse, JobKindView, JobListParams, JobPage, JobStatusView,
+    JobView, QualificationRequest,
 };
 use skillgraph_wire::problem::Problem;
 
@@ -44,6 +46,7 @@ fn stored_status(s: JobStatusView) -> JobStatus {
 pub(super) fn job_view(j: JobRecord) -> JobView {
     let JobRecord {
         id,
+        kind,
         status,
         base_skill,
         family,
@@ -62,6 +65,10 @@ pub(super) fn job_view(j: JobRecord) -> JobView {
     } = j;
     JobView {
         id,
+        kind: match kind {
+            JobKind::Refine => JobKindView::Refine,
+            JobKind::Qualify => JobKindView::Qualify,
+        },
         status: job_status(status),
         base_skill,
         family,
@@ -258,6 +265,44 @@ pub async fn complete(
         curve,
     };
     let (job, skill) = state.service.complete_job(id, completion).await?;
+    Ok(Json(CompletionResponse {
+        job: job_view(job),
+        skill: skill_view(skill),
+    }))
+}
+
+/// Worker protocol: reports a qualify job's figures. The service checks them against the
+/// library's bar at the job's target; a skill that passes is admitted and the graph retrained
+/// with it. Repeating the report with the same lease returns the same result.
+#[utoipa::path(
+    post, path = "/v1/jobs/{id}/qualification", tag = "jobs",
+    params(("id" = i64, Path, description = "Job id")),
+    request_body = QualificationRequest,
+    responses(
+        (status = 200, description = "The job and the qualified skill", body = CompletionResponse),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "Not a qualify job, the lease is no longer valid, or the job is not running", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid figures (the field is named)", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn qualification(
+    auth: Authorized<Work>,
+    State(state): State<AppState>,
+    Path(id): Path<String>,
+    JsonBody(body): JsonBody<QualificationRequest>,
+) -> Result<Json<CompletionResponse>, ApiError> {
+    let report = QualificationReport {
+        lease_token: body.lease_token,
+        evaluation: body.evaluation,
+        first_seed: body.first_seed,
+        episodes: body.episodes,
+        worker: Some(auth.caller.key),
+    };
+    let (job, skill) = state
+        .service
+        .record_qualification(job_id(&id)?, report)
+        .await?;
     Ok(Json(CompletionResponse {
         job: job_view(job),
         skill: skill_view(skill),

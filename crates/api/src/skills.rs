@@ -12,10 +12,10 @@ use super::extract::{parse_json, Authorized, Operate, QueryParams, Read};
 use super::problem::ApiError;
 use super::{page, AppState};
 use skillgraph_service::library::{EnvRef, SkillUpload, TaskRef};
-use skillgraph_store::skills::{SkillFilter, SkillRecord, SkillStatus};
+use skillgraph_store::skills::{SkillAdmission, SkillFilter, SkillRecord, SkillStatus};
 use skillgraph_wire::problem::Problem;
 use skillgraph_wire::skills::{
-    EnvClassRef, NewEnvClass, NewTaskClass, SkillListParams, SkillMetadata, SkillPage,
+    AdmissionStateView, AdmissionView, EnvClassRef, NewEnvClass, NewTaskClass, SkillListParams, SkillMetadata, SkillPage,
     SkillStatusView, SkillUploadForm, SkillView, StatusParam, TaskClassRef, WeightsView,
 };
 
@@ -33,6 +33,9 @@ pub(super) fn skill_view(s: SkillRecord) -> SkillView {
         has_curve,
         provenance,
         status,
+        admission,
+        qualification,
+        forced_by,
         created_at,
         retired_at,
     } = s;
@@ -46,6 +49,15 @@ pub(super) fn skill_view(s: SkillRecord) -> SkillView {
         status: match status {
             SkillStatus::Active => SkillStatusView::Active,
             SkillStatus::Retired => SkillStatusView::Retired,
+        },
+        admission: AdmissionView {
+            state: match admission {
+                SkillAdmission::Pending => AdmissionStateView::Pending,
+                SkillAdmission::Admitted => AdmissionStateView::Admitted,
+                SkillAdmission::Forced => AdmissionStateView::Forced,
+            },
+            qualification,
+            forced_by,
         },
         weights: weights.map(|w| WeightsView {
             sha256: w.sha256,
@@ -115,7 +127,9 @@ pub(super) async fn read_multipart(
 }
 
 /// Uploads a skill: metadata, safetensors weights (shape-checked against obs/act dims) and an
-/// optional reward curve, stored in one transaction.
+/// optional reward curve, stored in one transaction. The skill is `pending` (listed, not
+/// answered) until a worker's qualification in the simulator passes the library's bar at its
+/// class, unless the metadata forces it.
 #[utoipa::path(
     post, path = "/v1/skills", tag = "skills",
     request_body(content = SkillUploadForm, content_type = "multipart/form-data"),
@@ -130,7 +144,7 @@ pub(super) async fn read_multipart(
     security(("bearer" = []))
 )]
 pub async fn upload(
-    _: Authorized<Operate>,
+    auth: Authorized<Operate>,
     State(state): State<AppState>,
     req: Request,
 ) -> Result<Response, ApiError> {
@@ -173,8 +187,12 @@ pub async fn upload(
         provenance: meta.provenance,
         weights: weights.to_vec(),
         curve,
+        force: meta.force,
     };
-    let skill = state.service.upload_skill(upload).await?;
+    let skill = state
+        .service
+        .upload_skill(upload, &auth.caller.key)
+        .await?;
     let location = format!("/v1/skills/{}", skill.name);
     let mut response = (StatusCode::CREATED, Json(skill_view(skill))).into_response();
     if let Ok(v) = HeaderValue::from_str(&location) {
@@ -307,4 +325,26 @@ pub async fn retire(
     Path(name): Path<String>,
 ) -> Result<Json<SkillView>, ApiError> {
     Ok(Json(skill_view(state.service.retire_skill(&name).await?)))
+}
+
+/// Forces a pending skill into the library without (or against) its qualification; logged and
+/// shown with the skill as `admission.forced_by`.
+#[utoipa::path(
+    post, path = "/v1/skills/{name}/force", tag = "skills",
+    params(("name" = String, Path, description = "Skill name")),
+    responses(
+        (status = 200, description = "The forced skill", body = SkillView),
+        (status = 404, description = "No such skill", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The skill is not pending", body = Problem, content_type = "application/problem+json"),
+    ),
+    security(("bearer" = []))
+)]
+pub async fn force(
+    auth: Authorized<Operate>,
+    State(state): State<AppState>,
+    Path(name): Path<String>,
+) -> Result<Json<SkillView>, ApiError> {
+    Ok(Json(skill_view(
+        state.service.force_skill(&name, &auth.caller.key).await?,
+    )))
 }

@@ -16,6 +16,7 @@ pub mod mlp;
 pub mod network;
 pub mod ops;
 pub mod policy;
+pub mod qualification;
 pub mod recipe;
 pub mod refine;
 pub mod rollout;

@@ -160,7 +160,7 @@ pub fn refine_episodes(family: Family) -> usize {
 }
 
 /// Simulator, training configuration and run options of `spec`.
-fn plan(spec: &RefineSpec) -> Result<(SimConfig, TrainConfig, RunOptions), MarlError> {
+pub(crate) fn plan(spec: &RefineSpec) -> Result<(SimConfig, TrainConfig, RunOptions), MarlError> {
     let mut sim = library_sim_config(&spec.environment, &spec.family, &spec.task)?;
     if let Some(n) = spec.n_agents {
         sim.n_agents = n;

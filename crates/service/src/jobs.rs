@@ -18,7 +18,8 @@ use super::{weights, Service, ServiceError};
 use crate::config::EnqueuePolicy;
 use skillgraph_marl::refine::refine_episodes;
 use skillgraph_sim::Family;
-use skillgraph_store::jobs::{self as job_rows, JobRecord, JobStatus, NewJob};
+use skillgraph_store::jobs::{self as job_rows, JobKind, JobRecord, JobStatus, NewJob};
+use skillgraph_store::skills::SkillAdmission;
 use skillgraph_store::skills::SkillRecord;
 use skillgraph_store::{commit, skills as skill_rows, Conn};
 
@@ -290,6 +291,7 @@ impl Service {
         let id = job_rows::insert(
             &mut tx,
             &NewJob {
+                kind: JobKind::Refine,
                 base_skill: base,
                 family,
                 environment: env,
@@ -346,7 +348,7 @@ impl Service {
 
     /// Inside a write transaction: re-queues (or fails, after too many attempts) jobs whose
     /// lease has run out.
-    async fn expire_leases_in(&self, conn: &mut Conn) -> Result<(), ServiceError> {
+    pub(super) async fn expire_leases_in(&self, conn: &mut Conn) -> Result<(), ServiceError> {
         let changed = job_rows::expire_leases(conn, self.config.jobs.max_attempts).await?;
         if changed > 0 {
             metrics::counter!("skillgraph_jobs_total", "event" => "lease_expired")
@@ -406,7 +408,7 @@ impl Service {
     }
 
     /// The job, if `lease_token` holds its current lease; otherwise why not.
-    fn check_lease(job: &JobRecord, lease_token: &str) -> Result<(), ServiceError> {
+    pub(super) fn check_lease(job: &JobRecord, lease_token: &str) -> Result<(), ServiceError> {
         if job.lease_token.as_deref() != Some(lease_token) {
             return Err(ServiceError::conflict(
                 "lease_token",
@@ -465,6 +467,12 @@ impl Service {
         completion: Completion,
     ) -> Result<(JobRecord, SkillRecord), ServiceError> {
         let job = self.job(id).await?;
+        if job.kind != JobKind::Refine {
+            return Err(ServiceError::conflict(
+                "id",
+                format!("job {id} is a {} job: report its figures to its qualification", job.kind.as_str()),
+            ));
+        }
         Self::check_lease(&job, &completion.lease_token)?;
         if job.status == JobStatus::Succeeded {
             let name = job.result_skill.clone().unwrap_or_default();
@@ -505,6 +513,7 @@ impl Service {
             provenance: Some(provenance),
             weights: completion.weights,
             curve: completion.curve,
+            force: false,
         };
         let info = weights::check(
             &upload.weights,
@@ -526,7 +535,10 @@ impl Service {
                 ),
             ));
         }
-        let skill = self.insert_skill(&mut tx, &upload, &info.sha256).await?;
+        // Judged at its target against its base by the worker (docs/service.md#admission).
+        let skill = self
+            .insert_skill(&mut tx, &upload, &info.sha256, SkillAdmission::Admitted, None)
+            .await?;
         job_rows::succeed(&mut tx, id, &name).await?;
         let job = existing_job(&mut tx, id).await?;
         commit(tx).await?;

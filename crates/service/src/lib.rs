@@ -2,6 +2,7 @@
 //! with atomic activation, background training runs, retrain scheduling and API tokens.
 
 pub mod act;
+pub mod admission;
 pub mod auth;
 mod batching;
 pub mod config;

@@ -10,7 +10,7 @@ use skillgraph_graph::schema::Family;
 use skillgraph_graph::{GraphError, Library, Schema};
 
 use super::{weights, Service, ServiceError};
-use skillgraph_store::skills::{NewSkill, SkillFilter, SkillRecord, SkillStatus};
+use skillgraph_store::skills::{NewSkill, SkillAdmission, SkillFilter, SkillRecord, SkillStatus};
 use skillgraph_store::{catalog as catalog_rows, skills as skill_rows, Conn};
 
 /// An environment class for a new skill: an existing one by name, or a new one.
@@ -48,6 +48,8 @@ pub struct SkillUpload {
     pub provenance: Option<String>,
     pub weights: Vec<u8>,
     pub curve: Option<String>,
+    /// Admit the skill without a qualification (an operator's decision, logged).
+    pub force: bool,
 }
 
 /// Maps a field of a whole-library validation error onto the upload's own fields.
@@ -189,6 +191,8 @@ impl Service {
             metrics: skill.metrics.as_ref(),
             curve: curve.as_deref(),
             provenance: skill.provenance.as_deref(),
+            admission: SkillAdmission::Admitted,
+            forced_by: None,
         };
         Ok(skill_rows::insert(conn, &new).await?)
     }
@@ -284,8 +288,14 @@ impl Service {
             })
     }
 
-    /// Adds a skill (and its new classes) after checking the weights and the whole library.
-    pub async fn upload_skill(&self, upload: SkillUpload) -> Result<SkillRecord, ServiceError> {
+    /// Adds a skill (and its new classes) after checking the weights and the whole library. It
+    /// is stored pending with its qualify job (docs/service.md#admission), or, forced by the
+    /// uploader (`requester`), admitted at once.
+    pub async fn upload_skill(
+        &self,
+        upload: SkillUpload,
+        requester: &str,
+    ) -> Result<SkillRecord, ServiceError> {
         check_skill_name(&upload.name)?;
         let info = weights::check(
             &upload.weights,
@@ -293,11 +303,25 @@ impl Service {
             upload.act_dim,
             self.config.limits.weights_bytes,
         )?;
+        let (admission, forced_by) = if upload.force {
+            (SkillAdmission::Forced, Some(requester))
+        } else {
+            (SkillAdmission::Pending, None)
+        };
         let mut tx = self.store.begin().await?;
-        let record = self.insert_skill(&mut tx, &upload, &info.sha256).await?;
+        let record = self
+            .insert_skill(&mut tx, &upload, &info.sha256, admission, forced_by)
+            .await?;
+        if !upload.force {
+            self.enqueue_qualification(&mut tx, &record, requester).await?;
+        }
         skillgraph_store::commit(tx).await?;
-        tracing::info!(skill = %upload.name, sha256 = %info.sha256, "skill uploaded");
-        self.library_changed.notify_one();
+        if upload.force {
+            tracing::warn!(skill = %upload.name, sha256 = %info.sha256, forced_by = requester, "skill uploaded and forced into the library without a qualification");
+            self.library_changed.notify_one();
+        } else {
+            tracing::info!(skill = %upload.name, sha256 = %info.sha256, "skill uploaded, pending its qualification");
+        }
         Ok(record)
     }
 
@@ -308,6 +332,8 @@ impl Service {
         tx: &mut Conn,
         upload: &SkillUpload,
         sha256: &str,
+        admission: SkillAdmission,
+        forced_by: Option<&str>,
     ) -> Result<SkillRecord, ServiceError> {
         check_skill_name(&upload.name)?;
         if skill_rows::get(&mut *tx, &upload.name).await?.is_some() {
@@ -388,6 +414,8 @@ impl Service {
             metrics: upload.metrics.as_ref(),
             curve: upload.curve.as_deref(),
             provenance: upload.provenance.as_deref(),
+            admission,
+            forced_by,
         };
         skill_rows::insert(&mut *tx, &new).await?;
         skill_rows::get(&mut *tx, &upload.name)

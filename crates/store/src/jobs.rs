@@ -2,7 +2,7 @@
 //! heartbeats extend, finished `succeeded` with the new skill, `failed` with the reason or
 //! `cancelled`. Lease times are UTC RFC 3339 text from the database's clock, compared as strings.
 
-pub use crate::records::jobs::{JobRecord, JobStatus, NewJob};
+pub use crate::records::jobs::{JobKind, JobRecord, JobStatus, NewJob};
 
 use crate::dispatch::dispatch;
 use crate::error::StoreError;

@@ -6,7 +6,7 @@ use serde::de::DeserializeOwned;
 
 use crate::jobs::{
     ClaimRequest, ClaimResponse, CompletionResponse, CompletionResult, FailRequest,
-    HeartbeatRequest, HeartbeatResponse, JobView,
+    HeartbeatRequest, HeartbeatResponse, JobView, QualificationRequest,
 };
 use crate::query::{QueryRequest, QueryResponse};
 
@@ -145,6 +145,19 @@ impl Client {
             .post(self.url(&format!("/v1/jobs/{job}/heartbeat")))
             .json(body);
         self.json("a heartbeat", req).await
+    }
+
+    /// `POST /v1/jobs/{id}/qualification`: a qualify job's figures.
+    pub async fn qualification(
+        &self,
+        job: i64,
+        body: &QualificationRequest,
+    ) -> Result<CompletionResponse, ClientError> {
+        let req = self
+            .http
+            .post(self.url(&format!("/v1/jobs/{job}/qualification")))
+            .json(body);
+        self.json("a qualification", req).await
     }
 
     /// `POST /v1/jobs/{id}/complete`: the result, the fine-tuned skill file and its curve.

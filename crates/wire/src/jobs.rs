@@ -16,10 +16,23 @@ pub enum JobStatusView {
     Cancelled,
 }
 
-/// A refine job: fine-tune `base_skill` on the queried environment and task.
+/// What a job asks of a worker.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum JobKindView {
+    /// Fine-tune `base_skill` for the target; completed with the new skill.
+    Refine,
+    /// Evaluate the uploaded `base_skill` at its own class (the target); reported with its
+    /// figures to `/v1/jobs/{id}/qualification`.
+    Qualify,
+}
+
+/// A worker job: fine-tune `base_skill` on the queried environment and task (`refine`), or
+/// evaluate the uploaded `base_skill` at its class (`qualify`).
 #[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
 pub struct JobView {
     pub id: i64,
+    pub kind: JobKindView,
     pub status: JobStatusView,
     pub base_skill: String,
     pub family: String,
@@ -27,7 +40,7 @@ pub struct JobView {
     pub environment: Vec<f64>,
     /// Target task features in the family's order.
     pub task: Vec<f64>,
-    /// Episode budget of the fine-tuning.
+    /// Episode budget of the fine-tuning, or evaluation episodes of a qualification.
     pub episodes: usize,
     /// Times a worker has claimed it.
     pub attempts: u32,
@@ -37,7 +50,7 @@ pub struct JobView {
     /// The worker's last report: episode, episodes, reward and the reward curve so far.
     #[schema(schema_with = crate::docs::object_or_null)]
     pub progress: Option<serde_json::Value>,
-    /// The skill the job added.
+    /// The skill the job added (refine) or qualified (qualify).
     pub result_skill: Option<String>,
     pub error: Option<String>,
     pub created_at: String,
@@ -102,6 +115,21 @@ pub struct HeartbeatResponse {
     /// `false` once the job was cancelled: stop working on it.
     #[serde(rename = "continue")]
     pub proceed: bool,
+}
+
+/// Body of `POST /v1/jobs/{id}/qualification`: a qualify job's figures.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct QualificationRequest {
+    pub lease_token: String,
+    /// The skill's evaluation at its class, tagged by family (`{"family": "flocking", …}`,
+    /// the fields of docs/library.md#evaluation); the service checks it against the bar.
+    #[schema(schema_with = crate::docs::object)]
+    pub evaluation: serde_json::Value,
+    /// Seed of the first evaluation episode (episode k uses `first_seed + k`).
+    pub first_seed: u64,
+    #[schema(minimum = 1)]
+    pub episodes: usize,
 }
 
 /// Body of `POST /v1/jobs/{id}/fail`.

@@ -21,6 +21,28 @@ pub enum SkillStatusView {
     Retired,
 }
 
+/// Whether the graph may answer a skill (docs/service.md#admission).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum AdmissionStateView {
+    /// Uploaded; not answered until its qualification passes or an operator forces it.
+    Pending,
+    /// Passed its qualification, or measured by its training (library and refined skills).
+    Admitted,
+    /// Forced by an operator without passing a qualification.
+    Forced,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct AdmissionView {
+    pub state: AdmissionStateView,
+    /// The worker's figures at the skill's class and the library's bar check, once reported.
+    #[schema(schema_with = crate::docs::object_or_null)]
+    pub qualification: Option<serde_json::Value>,
+    /// Who forced the skill, and when.
+    pub forced_by: Option<String>,
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
 pub struct SkillView {
     pub name: String,
@@ -30,6 +52,7 @@ pub struct SkillView {
     pub obs_dim: usize,
     pub act_dim: usize,
     pub status: SkillStatusView,
+    pub admission: AdmissionView,
     /// `null` for skills listed without a trained policy.
     pub weights: Option<WeightsView>,
     #[schema(schema_with = crate::docs::object_or_null)]
@@ -102,6 +125,11 @@ pub struct SkillMetadata {
     pub metrics: Option<serde_json::Map<String, serde_json::Value>>,
     #[serde(default)]
     pub provenance: Option<String>,
+    /// Admit the skill at once, without its qualification in the simulator (logged, and shown
+    /// with the skill). Default `false`: the skill stays pending until a worker's
+    /// qualification passes.
+    #[serde(default)]
+    pub force: bool,
 }
 
 /// The multipart body of `POST /v1/skills`.

@@ -1,8 +1,10 @@
-//! The refine worker (docs/service.md#refine-jobs-and-workers): a loop that claims a job over HTTP, fine-tunes the base skill's
-//! actor and critic with local-MADDPG in the simulator built from the job's target features,
-//! evaluates the result, and completes the job with the new skill — heartbeating all along so
-//! the lease holds, and stopping when the job is cancelled or the lease is lost. The same loop
-//! runs as `skillgraph worker` and inside `serve` (embedded workers).
+//! The worker (docs/service.md#refine-jobs-and-workers): a loop that claims a job over HTTP and
+//! runs it in the simulator built from the job's target features — a refine job fine-tunes the
+//! base skill's actor and critic with local-MADDPG, evaluates the result and completes the job
+//! with the new skill; a qualify job evaluates an uploaded skill at its class and reports the
+//! figures (docs/service.md#admission) — heartbeating all along so the lease holds, and stopping
+//! when the job is cancelled or the lease is lost. The same loop runs as `skillgraph worker`
+//! and inside `serve` (embedded workers).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -12,10 +14,14 @@ use reqwest::StatusCode;
 use serde_json::{json, Value};
 use tokio::sync::watch;
 
-use skillgraph_wire::jobs::{ClaimResponse, CompletionResult, FailRequest, HeartbeatRequest};
+use skillgraph_wire::jobs::{
+    ClaimResponse, CompletionResult, FailRequest, HeartbeatRequest, JobKindView, JobView,
+    QualificationRequest,
+};
 use skillgraph_wire::{Client, ClientError};
 
 pub use skillgraph_marl::refine::Admission;
+use skillgraph_marl::qualification::qualify;
 use skillgraph_marl::refine::{fine_tune, RefineSpec};
 use skillgraph_marl::MarlError;
 
@@ -65,7 +71,7 @@ impl WorkerOptions {
 /// What happened to one claimed job.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum JobOutcome {
-    /// Completed; the new skill's name.
+    /// Completed; the new skill's name (refine) or the qualified skill's (qualify).
     Completed(String),
     /// Reported as failed with this reason.
     Failed(String),
@@ -129,28 +135,56 @@ impl Progress {
     }
 }
 
-/// Runs one claimed job to its end.
-async fn run_job(
+/// Runs the blocking `work` while heartbeating job `job` with `progress()` every third of the
+/// lease; sets `stop` (which `work` polls) on shutdown or when the job is cancelled or its lease
+/// lost. Returns `work`'s result and, if it was stopped, why.
+async fn with_heartbeats<T: Send + 'static>(
     client: &Client,
-    o: &WorkerOptions,
-    claimed: ClaimResponse,
+    job: i64,
+    lease: &str,
+    lease_seconds: f64,
     shutdown: &mut watch::Receiver<bool>,
-) -> Result<JobOutcome, ClientError> {
-    let ClaimResponse {
-        job,
-        lease_token: lease,
-        lease_seconds,
-        base_weights,
-    } = claimed;
-    let base = match client.download("the base weights", &base_weights).await {
-        Ok(bytes) => bytes,
-        Err(e) => {
-            let reason = format!("cannot download the base skill `{}`: {e}", job.base_skill);
-            report_failure(client, job.id, &lease, &reason).await?;
-            return Ok(JobOutcome::Failed(reason));
+    stop: &AtomicBool,
+    work: tokio::task::JoinHandle<Result<T, MarlError>>,
+    progress: impl Fn() -> Value,
+) -> (Result<T, MarlError>, Option<String>) {
+    tokio::pin!(work);
+    // A third of the lease between heartbeats: two can be lost before the lease runs out.
+    let every = Duration::from_secs_f64((lease_seconds / 3.0).max(0.05));
+    let mut lost = None;
+    let result = loop {
+        tokio::select! {
+            done = &mut work => break done,
+            _ = shutdown.changed(), if lost.is_none() => {
+                // The lease runs out and the job goes back to the queue for the next worker.
+                lost = Some("the worker shut down".to_string());
+                stop.store(true, Ordering::Relaxed);
+            }
+            _ = tokio::time::sleep(every) => {
+                let body = HeartbeatRequest {
+                    lease_token: lease.to_string(),
+                    progress: progress(),
+                };
+                match client.heartbeat(job, &body).await.map(|ack| ack.proceed) {
+                    Ok(true) => {}
+                    // 409 or 404: the lease or the job is gone.
+                    Ok(false) | Err(ClientError::Status { status: StatusCode::CONFLICT | StatusCode::NOT_FOUND, .. }) => {
+                        lost = Some("the job was cancelled or its lease was taken over".to_string());
+                        stop.store(true, Ordering::Relaxed);
+                    }
+                    // The service may be restarting; the lease allows for missed heartbeats.
+                    Err(e) => tracing::warn!(job_id = job, error = %e, "heartbeat failed"),
+                }
+            }
         }
     };
-    let spec = RefineSpec {
+    let result = result.unwrap_or_else(|e| Err(MarlError::Config(format!("the job panicked: {e}"))));
+    (result, lost)
+}
+
+/// The simulator run a job describes, with the worker's overrides.
+fn job_spec(job: &JobView, o: &WorkerOptions) -> RefineSpec {
+    RefineSpec {
         episodes: Some(job.episodes),
         n_agents: o.agents,
         steps: o.steps,
@@ -162,7 +196,103 @@ async fn run_job(
             job.family.clone(),
             job.task.clone(),
         )
+    }
+}
+
+/// Runs one claimed job to its end.
+async fn run_job(
+    client: &Client,
+    o: &WorkerOptions,
+    claimed: ClaimResponse,
+    shutdown: &mut watch::Receiver<bool>,
+) -> Result<JobOutcome, ClientError> {
+    let base = match client.download("the base weights", &claimed.base_weights).await {
+        Ok(bytes) => bytes,
+        Err(e) => {
+            let reason = format!(
+                "cannot download the skill `{}`: {e}",
+                claimed.job.base_skill
+            );
+            report_failure(client, claimed.job.id, &claimed.lease_token, &reason).await?;
+            return Ok(JobOutcome::Failed(reason));
+        }
     };
+    match claimed.job.kind {
+        JobKindView::Refine => run_refine(client, o, claimed, base, shutdown).await,
+        JobKindView::Qualify => run_qualify(client, o, claimed, base, shutdown).await,
+    }
+}
+
+/// Evaluates an uploaded skill at its class and reports the figures; the service judges them.
+async fn run_qualify(
+    client: &Client,
+    o: &WorkerOptions,
+    claimed: ClaimResponse,
+    weights: Vec<u8>,
+    shutdown: &mut watch::Receiver<bool>,
+) -> Result<JobOutcome, ClientError> {
+    let ClaimResponse {
+        job,
+        lease_token: lease,
+        lease_seconds,
+        ..
+    } = claimed;
+    let spec = job_spec(&job, o);
+    let stop = AtomicBool::new(false);
+    let work = tokio::task::spawn_blocking(move || qualify(&weights, &spec));
+    let progress = || json!({ "stage": "evaluating at the skill's class" });
+    let (result, lost) = with_heartbeats(
+        client,
+        job.id,
+        &lease,
+        lease_seconds,
+        shutdown,
+        &stop,
+        work,
+        progress,
+    )
+    .await;
+    match (result, lost) {
+        (_, Some(why)) => Ok(JobOutcome::Abandoned(why)),
+        (Ok(q), None) => {
+            let body = QualificationRequest {
+                lease_token: lease.clone(),
+                evaluation: json!(q.evaluation),
+                first_seed: q.first_seed,
+                episodes: q.episodes,
+            };
+            match with_retries(|| client.qualification(job.id, &body)).await {
+                Ok(done) => Ok(JobOutcome::Completed(done.skill.name)),
+                Err(ClientError::Status { status, body, .. }) if status == StatusCode::CONFLICT => {
+                    Ok(JobOutcome::Abandoned(format!("the report was refused: {body}")))
+                }
+                Err(e) => Err(e),
+            }
+        }
+        (Err(e), None) => {
+            let reason = format!("cannot evaluate the skill: {e}");
+            report_failure(client, job.id, &lease, &reason).await?;
+            Ok(JobOutcome::Failed(reason))
+        }
+    }
+}
+
+/// Fine-tunes the base skill for the job's target, judges it against its base and completes the
+/// job with it (or fails it with the judgement's figures).
+async fn run_refine(
+    client: &Client,
+    o: &WorkerOptions,
+    claimed: ClaimResponse,
+    base: Vec<u8>,
+    shutdown: &mut watch::Receiver<bool>,
+) -> Result<JobOutcome, ClientError> {
+    let ClaimResponse {
+        job,
+        lease_token: lease,
+        lease_seconds,
+        ..
+    } = claimed;
+    let spec = job_spec(&job, o);
     let progress = Arc::new(Mutex::new(Progress::default()));
     let stop = Arc::new(AtomicBool::new(false));
     let training = {
@@ -177,38 +307,18 @@ async fn run_job(
             })
         })
     };
-    tokio::pin!(training);
-    // A third of the lease between heartbeats: two can be lost before the lease runs out.
-    let every = Duration::from_secs_f64((lease_seconds / 3.0).max(0.05));
-    let mut lost = None;
-    let result = loop {
-        tokio::select! {
-            done = &mut training => break done,
-            _ = shutdown.changed(), if lost.is_none() => {
-                // The lease runs out and the job goes back to the queue for the next worker.
-                lost = Some("the worker shut down".to_string());
-                stop.store(true, Ordering::Relaxed);
-            }
-            _ = tokio::time::sleep(every) => {
-                let body = HeartbeatRequest {
-                    lease_token: lease.clone(),
-                    progress: progress.lock().expect("progress lock").json(job.episodes),
-                };
-                match client.heartbeat(job.id, &body).await.map(|ack| ack.proceed) {
-                    Ok(true) => {}
-                    // 409 or 404: the lease or the job is gone.
-                    Ok(false) | Err(ClientError::Status { status: StatusCode::CONFLICT | StatusCode::NOT_FOUND, .. }) => {
-                        lost = Some("the job was cancelled or its lease was taken over".to_string());
-                        stop.store(true, Ordering::Relaxed);
-                    }
-                    // The service may be restarting; the lease allows for missed heartbeats.
-                    Err(e) => tracing::warn!(job_id = job.id, error = %e, "heartbeat failed"),
-                }
-            }
-        }
-    };
-    let result =
-        result.unwrap_or_else(|e| Err(MarlError::Config(format!("training panicked: {e}"))));
+    let (result, lost) = with_heartbeats(
+        client,
+        job.id,
+        &lease,
+        lease_seconds,
+        shutdown,
+        &stop,
+        training,
+        || progress.lock().expect("progress lock").json(job.episodes),
+    )
+    .await;
+
     match (result, lost) {
         (_, Some(why)) => Ok(JobOutcome::Abandoned(why)),
         (Ok(refined), None) => {
@@ -298,11 +408,11 @@ pub async fn run(
         match client.claim(&options.name).await {
             Ok(Some(claimed)) => {
                 let id = claimed.job.id;
-                tracing::info!(job_id = id, base = %claimed.job.base_skill, "working on a refine job");
+                tracing::info!(job_id = id, kind = ?claimed.job.kind, skill = %claimed.job.base_skill, "working on a job");
                 let outcome = run_job(&client, &options, claimed, &mut shutdown).await;
                 match &outcome {
-                    Ok(o) => tracing::info!(job_id = id, outcome = ?o, "refine job done"),
-                    Err(e) => tracing::warn!(job_id = id, error = %e, "refine job not reported"),
+                    Ok(o) => tracing::info!(job_id = id, outcome = ?o, "job done"),
+                    Err(e) => tracing::warn!(job_id = id, error = %e, "job not reported"),
                 }
                 if let Ok(o) = outcome {
                     outcomes.push(o);

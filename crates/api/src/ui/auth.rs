@@ -105,6 +105,14 @@ impl FromRequestParts<AppState> for Viewer {
 }
 
 impl Viewer {
+    /// Who the service records as asking (quotas, a forced skill's `forced_by`).
+    pub fn requester(&self) -> String {
+        match &self.token_hash {
+            Some(hash) => format!("console, token {}", &hash[..hash.len().min(12)]),
+            None => "console, anonymous".into(),
+        }
+    }
+
     pub fn can(&self, permission: Permission) -> bool {
         allows(self.role, permission, self.anonymous_reads)
     }

@@ -16,7 +16,7 @@ use super::layout::{self, Nav};
 use super::{html_page, UiError, UiResult, BASE};
 use crate::AppState;
 use skillgraph_service::auth::Permission;
-use skillgraph_store::jobs::{JobRecord, JobStatus};
+use skillgraph_store::jobs::{JobKind, JobRecord, JobStatus};
 
 /// Rows per page of the queue.
 const PAGE: usize = 25;
@@ -132,7 +132,7 @@ pub async fn list(
     let current = status.map(|s| s.as_str()).unwrap_or("all");
     let body = html! {
         h1 { "Jobs" }
-        p { "Refine jobs: a query whose decision is refine queues one; workers fine-tune the base skill on the queried features and add the result to the library." }
+        p { "Refine jobs: a query whose decision is refine queues one; workers fine-tune the base skill on the queried features and add the result to the library. Qualify jobs: an upload queues one; a worker evaluates the uploaded skill at its class, and it is answered once it passes the library's bar." }
         nav.tabs aria-label="Job status" {
             ul {
                 @for (value, label) in std::iter::once(("all", "all")).chain(STATUSES.iter().map(|s| (s.as_str(), s.as_str()))) {
@@ -143,15 +143,16 @@ pub async fn list(
         p #jobs-count { (total) " job" @if total != 1 { "s" } "." }
         div.scroll {
             table #jobs {
-                caption.visually-hidden { "Refine jobs, newest first" }
+                caption.visually-hidden { "Jobs, newest first" }
                 thead { tr {
-                    th scope="col" { "job" } th scope="col" { "status" } th scope="col" { "base skill" } th scope="col" { "family" }
+                    th scope="col" { "job" } th scope="col" { "kind" } th scope="col" { "status" } th scope="col" { "base skill" } th scope="col" { "family" }
                     th scope="col" { "progress" } th scope="col" { "worker" } th scope="col" { "result" } th scope="col" { "queued" }
                 } }
                 tbody {
                     @for j in &jobs {
                         tr {
                             td { a href={(BASE) "/jobs/" (j.id)} { "#" (j.id) } }
+                            td { (j.kind.as_str()) }
                             td { (status_badge(j.status)) }
                             td { a href={(BASE) "/skills/" (url_encode(&j.base_skill))} { (j.base_skill) } }
                             td { (j.family) }
@@ -161,7 +162,7 @@ pub async fn list(
                             td { (time(&j.created_at)) }
                         }
                     }
-                    @if jobs.is_empty() { tr { td colspan="8" { span.muted { "No jobs with this status." } } } }
+                    @if jobs.is_empty() { tr { td colspan="9" { span.muted { "No jobs with this status." } } } }
                 }
             }
         }
@@ -239,8 +240,16 @@ pub async fn page(
     let schema = state.service.schema().await?;
     let body = html! {
         p { a href={(BASE) "/jobs"} { "← Jobs" } }
-        h1 { "Refine job #" (job.id) }
-        p { "Fine-tunes " a href={(BASE) "/skills/" (url_encode(&job.base_skill))} { (job.base_skill) } " (" (job.family) ") for " (job.episodes) " episodes; queued " (time(&job.created_at)) "." }
+        @match job.kind {
+            JobKind::Refine => {
+                h1 { "Refine job #" (job.id) }
+                p { "Fine-tunes " a href={(BASE) "/skills/" (url_encode(&job.base_skill))} { (job.base_skill) } " (" (job.family) ") for " (job.episodes) " episodes; queued " (time(&job.created_at)) "." }
+            }
+            JobKind::Qualify => {
+                h1 { "Qualify job #" (job.id) }
+                p { "Evaluates the uploaded " a href={(BASE) "/skills/" (url_encode(&job.base_skill))} { (job.base_skill) } " (" (job.family) ") at its class over " (job.episodes) " episodes; queued " (time(&job.created_at)) ". The skill page shows the figures and the verdict." }
+            }
+        }
         (live_section(&job, &schema))
         (judgement_section(&job))
         @if viewer.is_operator() && job.status.is_open() {

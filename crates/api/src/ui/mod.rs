@@ -62,6 +62,7 @@ pub fn router(state: &AppState) -> Router<AppState> {
         .route("/skills/{name}", get(skills::page))
         .route("/skills/{name}/weights", get(skills::weights))
         .route("/skills/{name}/retire", post(skills::retire))
+        .route("/skills/{name}/force", post(skills::force))
         .route("/query", get(query::form).post(query::submit))
         .route("/graph", get(graph::page))
         .route("/graph/train", post(graph::train))

@@ -20,7 +20,7 @@ use super::layout::{self, Nav};
 use super::{html_page, UiError, UiResult, BASE};
 use crate::AppState;
 use skillgraph_service::auth::Permission;
-use skillgraph_store::skills::{SkillFilter, SkillRecord, SkillStatus};
+use skillgraph_store::skills::{SkillAdmission, SkillFilter, SkillRecord, SkillStatus};
 
 /// Rows per page of the skills table.
 const PAGE: usize = 25;
@@ -192,7 +192,7 @@ pub async fn list(
                             td.num { (s.obs_dim) " / " (s.act_dim) }
                             td { (metric_cell(s.metrics.as_ref())) }
                             td { (bar_cell(s.metrics.as_ref())) }
-                            td { (status_badge(s.status)) }
+                            td { (status_badge(s.status)) " " (admission_badge(s.admission)) }
                             td { @if s.weights.is_some() { "yes" } @else { span.muted { "no" } } }
                         }
                     }
@@ -214,6 +214,42 @@ fn status_badge(status: SkillStatus) -> Markup {
     match status {
         SkillStatus::Active => html! { span.status.ok { "active" } },
         SkillStatus::Retired => html! { span.status.muted { "retired" } },
+    }
+}
+
+fn admission_badge(admission: SkillAdmission) -> Markup {
+    match admission {
+        SkillAdmission::Admitted => html! {},
+        SkillAdmission::Pending => html! { span.status.warn title="not answered until its qualification passes" { "pending" } },
+        SkillAdmission::Forced => html! { span.status.bad title="forced by an operator without passing its qualification" { "forced" } },
+    }
+}
+
+/// The admission section of a skill's page: its state, the qualification's figures, who forced it.
+fn admission_section(viewer: &Viewer, skill: &SkillRecord) -> Markup {
+    let state = match skill.admission {
+        SkillAdmission::Pending => "pending: listed, not answered until a worker's qualification in the simulator passes the library's bar at its class",
+        SkillAdmission::Admitted => "admitted: answered by the graph",
+        SkillAdmission::Forced => "forced: answered by the graph although it did not pass a qualification",
+    };
+    html! {
+        section aria-labelledby="admission-h" {
+            h2 #admission-h { "Admission " (admission_badge(skill.admission)) }
+            p #admission-state { (state) }
+            @if let Some(by) = &skill.forced_by { p #forced-by { "Forced by " (by) "." } }
+            h3 { "Qualification" }
+            @match &skill.qualification {
+                Some(q) => (evaluation_table(q)),
+                None => p.muted { @if skill.admission == SkillAdmission::Pending { "Waiting for a worker." } @else { "None: the skill was measured by its training (library and refined skills) or forced at upload." } },
+            }
+            @if viewer.is_operator() && skill.admission == SkillAdmission::Pending {
+                section.card.danger aria-labelledby="force-h" {
+                    h3 #force-h { "Force" }
+                    p { "Admit the skill without a passing qualification. The service logs it and this page shows who forced it." }
+                    (layout::action_button(viewer, &format!("{BASE}/skills/{}/force", url_encode(&skill.name)), "Force this skill into the library", "danger"))
+                }
+            }
+        }
     }
 }
 
@@ -386,6 +422,7 @@ pub async fn page(
                 None => p.muted { "No reward curve is stored for this skill." },
             }
         }
+        (admission_section(&viewer, &skill))
         section aria-labelledby="eval-h" {
             h2 #eval-h { "Evaluation" }
             @match &skill.metrics {
@@ -439,6 +476,19 @@ pub async fn retire(
     viewer.require_operator()?;
     viewer.check_csrf(&form.csrf)?;
     let skill = state.service.retire_skill(&name).await?;
+    let to = format!("{BASE}/skills/{}", url_encode(&skill.name));
+    Ok(Redirect::to(&to).into_response())
+}
+
+pub async fn force(
+    viewer: Viewer,
+    State(state): State<AppState>,
+    Path(name): Path<String>,
+    Form(form): Form<CsrfForm>,
+) -> UiResult {
+    viewer.require_operator()?;
+    viewer.check_csrf(&form.csrf)?;
+    let skill = state.service.force_skill(&name, &viewer.requester()).await?;
     let to = format!("{BASE}/skills/{}", url_encode(&skill.name));
     Ok(Redirect::to(&to).into_response())
 }

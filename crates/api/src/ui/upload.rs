@@ -20,6 +20,7 @@ use super::{html_page, UiError, UiResult, BASE};
 use crate::AppState;
 use skillgraph_service::library::{EnvRef, SkillUpload, TaskRef};
 use skillgraph_service::ServiceError;
+use skillgraph_store::skills::SkillAdmission;
 
 /// The select value that asks for a new class.
 const NEW: &str = "+new";
@@ -83,7 +84,7 @@ fn form_field(error_field: &str, family: &str) -> String {
     match f {
         "environment.features" | "environment.name" | "environment" => "environment".into(),
         "task.features" | "task.name" | "task.family" | "task" => "task".into(),
-        "name" | "obs_dim" | "act_dim" | "metrics" | "provenance" | "weights" | "curve" => f.into(),
+        "name" | "obs_dim" | "act_dim" | "metrics" | "provenance" | "weights" | "curve" | "force" => f.into(),
         _ if f.starts_with("metrics") => "metrics".into(),
         _ => FORM.into(),
     }
@@ -182,6 +183,13 @@ async fn render(
                     (text_field("act_dim", "Action size", "outputs of the actor", fields, errors, "number"))
                 }
                 (text_field("provenance", "Provenance (optional)", "where the policy comes from", fields, errors, "text"))
+                div.field {
+                    label for="u-force" {
+                        input #u-force type="checkbox" name="force" aria-describedby="u-force-help" checked[fields.get("force") == "on"];
+                        " Admit at once, without the qualification in the simulator (logged, shown with the skill)"
+                    }
+                    p.help #u-force-help { "Unchecked, the skill stays pending — listed, not answered — until a worker shows that it passes the library's bar at its class." }
+                }
                 div.field {
                     label for="u-metrics" { "Evaluation metrics (optional JSON object)" }
                     textarea #u-metrics name="metrics" rows="3" aria-invalid=[errors.contains_key("metrics").then_some("true")] aria-describedby=(described(errors, "metrics", "u-metrics", false)) { (fields.get("metrics")) }
@@ -357,6 +365,7 @@ fn build(
         provenance: optional("provenance"),
         weights,
         curve,
+        force: fields.get("force") == "on",
     })
 }
 
@@ -398,10 +407,16 @@ pub async fn submit(
         .to_string();
     let (status, errors) = match build(&schema, &fields, weights, curve) {
         Err(errors) => (StatusCode::UNPROCESSABLE_ENTITY, errors),
-        Ok(upload) => match state.service.upload_skill(upload).await {
+        Ok(upload) => match state.service.upload_skill(upload, &viewer.requester()).await {
             Ok(skill) => {
                 // The table filtered to the new skill's classes shows it on the first page.
-                let notice = format!("Skill {} uploaded.", skill.name);
+                let notice = match skill.admission {
+                    SkillAdmission::Pending => format!(
+                        "Skill {} uploaded; it is pending until its qualification in the simulator passes.",
+                        skill.name
+                    ),
+                    _ => format!("Skill {} uploaded and forced into the library.", skill.name),
+                };
                 let query = super::format::query_string(&[
                     ("environment", skill.environment.clone()),
                     ("task", skill.task.clone()),

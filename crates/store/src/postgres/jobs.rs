@@ -14,8 +14,8 @@ pub async fn insert(conn: &mut PgConnection, job: &NewJob<'_>) -> Result<i64, St
     let (status, error) = job.initial_state();
     let (id,): (i64,) = sqlx::query_as(
         "INSERT INTO jobs (status, base_skill, family, environment, task, dedupe_key, episodes, error,
-             requester)
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) RETURNING id",
+             requester, kind)
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) RETURNING id",
     )
     .bind(status)
     .bind(job.base_skill)
@@ -26,6 +26,7 @@ pub async fn insert(conn: &mut PgConnection, job: &NewJob<'_>) -> Result<i64, St
     .bind(job.episodes as i64)
     .bind(error)
     .bind(job.requester)
+    .bind(job.kind.as_str())
     .fetch_one(conn)
     .await?;
     Ok(id)

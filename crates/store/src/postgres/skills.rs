@@ -3,6 +3,7 @@
 
 use sqlx::{PgConnection, Postgres};
 
+use super::NOW;
 use crate::error::StoreError;
 use crate::records::skills::{NewSkill, SkillFilter, SkillRecord};
 use crate::rows::page;
@@ -20,11 +21,12 @@ pub async fn insert(conn: &mut PgConnection, skill: &NewSkill<'_>) -> Result<(),
         .execute(&mut *conn)
         .await?;
     }
-    sqlx::query(
+    sqlx::query(&format!(
         "INSERT INTO skills (name, environment, task, obs_dim, act_dim, weights_sha256, metrics,
-             curve, provenance)
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9)",
-    )
+             curve, provenance, admission, forced_by)
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10,
+             $11 || ' at ' || {NOW})"
+    ))
     .bind(skill.name)
     .bind(skill.environment)
     .bind(skill.task)
@@ -34,6 +36,8 @@ pub async fn insert(conn: &mut PgConnection, skill: &NewSkill<'_>) -> Result<(),
     .bind(skill.metrics.map(|m| m.to_string()))
     .bind(skill.curve)
     .bind(skill.provenance)
+    .bind(skill.admission.as_str())
+    .bind(skill.forced_by)
     .execute(conn)
     .await?;
     Ok(())
@@ -73,8 +77,43 @@ pub async fn retire(conn: &mut PgConnection, name: &str) -> Result<bool, StoreEr
     Ok(done.rows_affected() == 1)
 }
 
+/// Records a skill's qualification; a pending skill that passed becomes admitted (a forced or
+/// admitted one keeps its state, and the figures are kept either way).
+pub async fn qualify(
+    conn: &mut PgConnection,
+    name: &str,
+    qualification: &serde_json::Value,
+    passed: bool,
+) -> Result<(), StoreError> {
+    sqlx::query(
+        "UPDATE skills SET qualification = $2,
+             admission = CASE WHEN admission = 'pending' AND $3 THEN 'admitted' ELSE admission END
+         WHERE name = $1",
+    )
+    .bind(name)
+    .bind(qualification.to_string())
+    .bind(passed)
+    .execute(conn)
+    .await?;
+    Ok(())
+}
+
+/// Forces a pending skill into the library; `by` says who and when. Returns whether it was pending.
+pub async fn force(conn: &mut PgConnection, name: &str, by: &str) -> Result<bool, StoreError> {
+    let done = sqlx::query(&format!(
+        "UPDATE skills SET admission = 'forced', forced_by = $2 || ' at ' || {NOW}
+         WHERE name = $1 AND admission = 'pending'"
+    ))
+    .bind(name)
+    .bind(by)
+    .execute(conn)
+    .await?;
+    Ok(done.rows_affected() == 1)
+}
+
+/// Active skills the graph may answer (admitted or forced).
 pub async fn count_active(conn: &mut PgConnection) -> Result<usize, StoreError> {
-    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM skills WHERE status = 'active'")
+    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM skills WHERE status = 'active' AND admission <> 'pending'")
         .fetch_one(conn)
         .await?;
     Ok(n as usize)

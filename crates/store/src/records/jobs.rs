@@ -1,6 +1,7 @@
-//! Refine jobs (docs/service.md#refine-jobs-and-workers): queued by a refine decision, held by a worker through a lease that
-//! heartbeats extend, finished `succeeded` with the new skill, `failed` with the reason or
-//! `cancelled`.
+//! Worker jobs (docs/service.md#refine-jobs-and-workers): a refine job is queued by a refine
+//! decision, a qualify job by an upload (docs/service.md#admission); a worker holds either through
+//! a lease that heartbeats extend, and it ends `succeeded` (with the new skill, or with the
+//! qualified skill's figures), `failed` with the reason or `cancelled`.
 
 use serde::{Deserialize, Serialize};
 
@@ -42,10 +43,39 @@ impl JobStatus {
     }
 }
 
+/// What a job asks of a worker.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobKind {
+    /// Fine-tune `base_skill` for the target environment and task; the result is a new skill.
+    Refine,
+    /// Evaluate the uploaded `base_skill` at its own class (the target); the result is its
+    /// qualification.
+    Qualify,
+}
+
+impl JobKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobKind::Refine => "refine",
+            JobKind::Qualify => "qualify",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<JobKind> {
+        Some(match s {
+            "refine" => JobKind::Refine,
+            "qualify" => JobKind::Qualify,
+            _ => return None,
+        })
+    }
+}
+
 /// A stored job. `progress` is what the worker last reported (`null` before its first heartbeat).
 #[derive(Clone, Debug, PartialEq)]
 pub struct JobRecord {
     pub id: i64,
+    pub kind: JobKind,
     pub status: JobStatus,
     pub base_skill: String,
     pub family: String,
@@ -66,6 +96,7 @@ pub struct JobRecord {
 
 /// A job to enqueue.
 pub struct NewJob<'a> {
+    pub kind: JobKind,
     pub base_skill: &'a str,
     pub family: &'a str,
     pub environment: &'a [f64],

@@ -33,6 +33,45 @@ impl SkillStatus {
     }
 }
 
+/// Whether the graph may answer a skill (docs/service.md#admission): an uploaded skill is
+/// `Pending` until a worker's qualification shows it passes the library's bar on its own class;
+/// library and refined skills are `Admitted` when stored (measured by their training), and an
+/// operator can force a pending one (`Forced`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SkillAdmission {
+    Pending,
+    Admitted,
+    Forced,
+}
+
+impl SkillAdmission {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SkillAdmission::Pending => "pending",
+            SkillAdmission::Admitted => "admitted",
+            SkillAdmission::Forced => "forced",
+        }
+    }
+
+    pub(crate) fn parse(s: &str) -> Result<SkillAdmission, StoreError> {
+        match s {
+            "pending" => Ok(SkillAdmission::Pending),
+            "admitted" => Ok(SkillAdmission::Admitted),
+            "forced" => Ok(SkillAdmission::Forced),
+            other => Err(StoreError::corrupt(
+                "skills",
+                format!("unknown admission `{other}`"),
+            )),
+        }
+    }
+
+    /// Admitted or forced: the skill belongs to the library the graph is trained on.
+    pub fn is_answerable(self) -> bool {
+        self != SkillAdmission::Pending
+    }
+}
+
 /// A stored skill (without its weight bytes).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SkillRecord {
@@ -47,6 +86,11 @@ pub struct SkillRecord {
     pub has_curve: bool,
     pub provenance: Option<String>,
     pub status: SkillStatus,
+    pub admission: SkillAdmission,
+    /// The worker's qualification (figures and bar check), once reported.
+    pub qualification: Option<serde_json::Value>,
+    /// Who forced the skill past its qualification, and when.
+    pub forced_by: Option<String>,
     pub created_at: String,
     pub retired_at: Option<String>,
 }
@@ -70,6 +114,9 @@ pub struct NewSkill<'a> {
     pub metrics: Option<&'a serde_json::Value>,
     pub curve: Option<&'a str>,
     pub provenance: Option<&'a str>,
+    pub admission: SkillAdmission,
+    /// For a forced skill: who forced it.
+    pub forced_by: Option<&'a str>,
 }
 
 /// Filters and paging of a skill listing; `None` filters match everything.

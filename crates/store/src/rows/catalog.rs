@@ -1,5 +1,5 @@
 //! The catalog's columns — the feature schema, the environment and task classes, the active
-//! skills as library entries — and the snapshot assembled from them.
+//! and answerable (not pending) skills as library entries — and the snapshot assembled from them.
 
 use skillgraph_graph::manifest::{EnvClass, SkillEntry, TaskClass};
 use skillgraph_graph::{Library, Schema};
@@ -12,7 +12,7 @@ pub const ENV_CLASSES: &str = "SELECT name, features FROM env_classes ORDER BY i
 pub const TASK_CLASSES: &str = "SELECT name, family, features FROM task_classes ORDER BY id";
 pub const ACTIVE_SKILLS: &str =
     "SELECT name, environment, task, obs_dim, act_dim, weights_sha256, metrics, provenance
-     FROM skills WHERE status = 'active' ORDER BY id";
+     FROM skills WHERE status = 'active' AND admission <> 'pending' ORDER BY id";
 
 pub type EnvClassRow = (String, String);
 pub type TaskClassRow = (String, String, String);

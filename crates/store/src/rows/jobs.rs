@@ -2,29 +2,32 @@
 //! lease reads as the next expiry will leave it); only the clock expression differs.
 
 use crate::error::StoreError;
-use crate::records::jobs::{JobRecord, JobStatus};
+use crate::records::jobs::{JobKind, JobRecord, JobStatus};
 use crate::rows::json;
 
-pub type Row = (
-    i64,
-    String,
-    String,
-    String,
-    String,
-    String,
-    i64,
-    i64,
-    Option<String>,
-    Option<String>,
-    Option<String>,
-    Option<String>,
-    Option<String>,
-    Option<String>,
-    String,
-    String,
-);
+/// One `jobs` row of [`select`] or [`select_effective`].
+#[derive(sqlx::FromRow)]
+pub struct Row {
+    id: i64,
+    kind: String,
+    status: String,
+    base_skill: String,
+    family: String,
+    environment: String,
+    task: String,
+    episodes: i64,
+    attempts: i64,
+    lease_owner: Option<String>,
+    lease_token: Option<String>,
+    lease_expires_at: Option<String>,
+    progress: Option<String>,
+    result_skill: Option<String>,
+    error: Option<String>,
+    created_at: String,
+    updated_at: String,
+}
 
-const COLUMNS: &str = "id, status, base_skill, family, environment, task, episodes, attempts,
+const COLUMNS: &str = "id, kind, status, base_skill, family, environment, task, episodes, attempts,
         lease_owner, lease_token, lease_expires_at, progress, result_skill, error, created_at,
         updated_at";
 
@@ -40,7 +43,7 @@ pub fn effective(now: &str, max_attempts: u32) -> String {
     let expired = format!("(status = 'running' AND lease_expires_at < {now})");
     let exhausted = format!("({expired} AND attempts >= {max_attempts})");
     format!(
-        "(SELECT id,
+        "(SELECT id, kind,
             CASE WHEN {exhausted} THEN 'failed' WHEN {expired} THEN 'queued' ELSE status END
                 AS status,
             base_skill, family, environment, task, dedupe_key, episodes, attempts,
@@ -65,8 +68,9 @@ pub fn select_effective(now: &str, max_attempts: u32) -> String {
 }
 
 pub fn record(row: Row) -> Result<JobRecord, StoreError> {
-    let (
+    let Row {
         id,
+        kind,
         status,
         base_skill,
         family,
@@ -82,9 +86,11 @@ pub fn record(row: Row) -> Result<JobRecord, StoreError> {
         error,
         created_at,
         updated_at,
-    ) = row;
+    } = row;
     Ok(JobRecord {
         id,
+        kind: JobKind::parse(&kind)
+            .ok_or_else(|| StoreError::corrupt("jobs", format!("unknown kind `{kind}`")))?,
         status: JobStatus::parse(&status)
             .ok_or_else(|| StoreError::corrupt("jobs", format!("unknown status `{status}`")))?,
         base_skill,

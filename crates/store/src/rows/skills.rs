@@ -4,28 +4,34 @@
 use sqlx::{Database, Encode, QueryBuilder, Type};
 
 use crate::error::StoreError;
-use crate::records::skills::{SkillFilter, SkillRecord, SkillStatus, WeightsRef};
+use crate::records::skills::{SkillAdmission, SkillFilter, SkillRecord, SkillStatus, WeightsRef};
 use crate::rows::json;
 
-pub type Row = (
-    String,
-    String,
-    String,
-    String,
-    i64,
-    i64,
-    Option<String>,
-    Option<i64>,
-    Option<String>,
-    bool,
-    Option<String>,
-    String,
-    String,
-    Option<String>,
-);
+/// One `skills` row of [`SELECT`].
+#[derive(sqlx::FromRow)]
+pub struct Row {
+    name: String,
+    environment: String,
+    task: String,
+    family: String,
+    obs_dim: i64,
+    act_dim: i64,
+    weights_sha256: Option<String>,
+    weights_size: Option<i64>,
+    metrics: Option<String>,
+    has_curve: bool,
+    provenance: Option<String>,
+    status: String,
+    admission: String,
+    qualification: Option<String>,
+    forced_by: Option<String>,
+    created_at: String,
+    retired_at: Option<String>,
+}
 
-pub const SELECT: &str = "SELECT s.name, s.environment, s.task, t.family, s.obs_dim, s.act_dim, s.weights_sha256, w.size,
-        s.metrics, s.curve IS NOT NULL, s.provenance, s.status, s.created_at, s.retired_at
+pub const SELECT: &str = "SELECT s.name, s.environment, s.task, t.family, s.obs_dim, s.act_dim,
+        s.weights_sha256, w.size AS weights_size, s.metrics, s.curve IS NOT NULL AS has_curve, s.provenance, s.status, s.admission, s.qualification,
+        s.forced_by, s.created_at, s.retired_at
     FROM skills s
     JOIN task_classes t ON t.name = s.task
     LEFT JOIN weights w ON w.sha256 = s.weights_sha256";
@@ -86,22 +92,25 @@ where
 }
 
 pub fn record(row: Row) -> Result<SkillRecord, StoreError> {
-    let (
+    let Row {
         name,
         environment,
         task,
         family,
         obs_dim,
         act_dim,
-        sha,
-        size,
+        weights_sha256: sha,
+        weights_size: size,
         metrics,
         has_curve,
         provenance,
         status,
+        admission,
+        qualification,
+        forced_by,
         created_at,
         retired_at,
-    ) = row;
+    } = row;
     let weights = match (sha, size) {
         (Some(sha256), Some(size)) => Some(WeightsRef {
             sha256,
@@ -118,6 +127,11 @@ pub fn record(row: Row) -> Result<SkillRecord, StoreError> {
     Ok(SkillRecord {
         metrics: metrics.map(|m| json("skills", &m)).transpose()?,
         status: SkillStatus::parse(&status)?,
+        admission: SkillAdmission::parse(&admission)?,
+        qualification: qualification
+            .map(|q| json("skills", &q))
+            .transpose()?,
+        forced_by,
         name,
         environment,
         task,

@@ -13,8 +13,8 @@ pub async fn insert(conn: &mut SqliteConnection, job: &NewJob<'_>) -> Result<i64
     let (status, error) = job.initial_state();
     let done = sqlx::query(
         "INSERT INTO jobs (status, base_skill, family, environment, task, dedupe_key, episodes, error,
-             requester)
-         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+             requester, kind)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
     )
     .bind(status)
     .bind(job.base_skill)
@@ -25,6 +25,7 @@ pub async fn insert(conn: &mut SqliteConnection, job: &NewJob<'_>) -> Result<i64
     .bind(job.episodes as i64)
     .bind(error)
     .bind(job.requester)
+    .bind(job.kind.as_str())
     .execute(conn)
     .await?;
     Ok(done.last_insert_rowid())
