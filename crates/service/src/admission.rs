@@ -230,7 +230,7 @@ mod tests {
         let schema = skillgraph_graph::Library::load(&dir).unwrap().schema;
         let env: BTreeMap<String, ClassValue> = [
             ("boundary".to_string(), ClassValue::Label("fixed".into())),
-            ("L".to_string(), ClassValue::Number(6.0)),
+            ("length".to_string(), ClassValue::Number(6.0)),
         ]
         .into();
         assert_eq!(class_centre(&schema.environment, &env).unwrap(), [1.0, 6.0]);
