@@ -1,5 +1,6 @@
-//! `POST /v1/act`: a blend's actions are the weighted sum of its members' actor outputs, a query
-//! acts with its decision, and bad observations or weights are 4xx problems.
+//! `POST /v1/act`: a blend's actions are the weighted sum of its members' actor outputs where they
+//! agree (the heavier member's where they oppose), a query acts with its decision, and bad
+//! observations or weights are 4xx problems.
 
 use serde_json::{json, Value};
 use skillgraph::marl::policy::Policy;
@@ -27,7 +28,7 @@ fn local_actions(skill: &str, obs: &[Vec<f64>]) -> Vec<f32> {
 }
 
 #[tokio::test]
-async fn a_blend_acts_with_the_weighted_sum_of_its_members() {
+async fn a_blend_acts_with_the_weighted_sum_of_its_agreeing_members() {
     let app = spawn_app().await;
     let obs = observations(50);
     let body = json!({
@@ -46,8 +47,15 @@ async fn a_blend_acts_with_the_weighted_sum_of_its_members() {
     let actions = got["actions"].as_array().unwrap();
     assert_eq!(actions.len(), 50);
     for (i, row) in actions.iter().enumerate() {
+        let (ra, rb) = (&a[i * 2..i * 2 + 2], &b[i * 2..i * 2 + 2]);
+        let dot: f32 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
         for j in 0..2 {
-            let want = 0.6 * a[i * 2 + j] as f64 + 0.4 * b[i * 2 + j] as f64;
+            // opposed actions (negative dot product): the heavier member, floc_3 at 0.6
+            let want = if dot < 0.0 {
+                ra[j] as f64
+            } else {
+                0.6 * ra[j] as f64 + 0.4 * rb[j] as f64
+            };
             let v = row[j].as_f64().unwrap();
             assert!((v - want).abs() < 1e-6, "row {i} col {j}: {v} vs {want}");
         }

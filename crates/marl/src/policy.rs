@@ -66,8 +66,13 @@ impl Policy {
 /// How a blend combines its members' actions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum BlendRule {
-    /// `a = Σ_j w_j μ_j(o)` (docs/model.md#decision-rule; the default).
+    /// `a = Σ_j w_j μ_j(o)` where the members agree; for a robot where a member's action points
+    /// against the heaviest member's (cosine below [`AGREEMENT`]), the heaviest member's action
+    /// alone (docs/answers.md#blends: summed, opposed actions cancel, the robot stalls, and the
+    /// flock's order falls below both members'). The default: what `/v1/act` serves.
     #[default]
+    Agreeing,
+    /// `a = Σ_j w_j μ_j(o)` everywhere (docs/model.md#decision-rule, the paper's blend).
     Sum,
     /// The weighted sum rescaled, per action vector, to the weighted mean of the members' action
     /// norms (then clipped to [−1, 1]): members that pull in different directions no longer slow
@@ -75,10 +80,26 @@ pub enum BlendRule {
     NormPreserving,
 }
 
-/// The blended action of a decision, `a = Σ_j w_j μ_j(o)` (docs/model.md#decision-rule), for a row-major batch of
-/// observations; every member must map the same dims. Accumulated in f64.
+/// Members whose actions for a robot have a cosine below this with the heaviest member's are
+/// opposed ([`BlendRule::Agreeing`]).
+pub const AGREEMENT: f64 = 0.0;
+
+/// The blended action of a decision for a row-major batch of observations ([`BlendRule`]'s
+/// default: the weighted sum `a = Σ_j w_j μ_j(o)` of members that agree, docs/model.md#decision-rule);
+/// every member must map the same dims. Accumulated in f64.
 pub fn blend(members: &[(&Policy, f64)], obs: &[f32]) -> Result<Vec<f64>, MarlError> {
-    blend_with(members, obs, BlendRule::Sum)
+    blend_with(members, obs, BlendRule::default())
+}
+
+fn cosine(a: &[f32], b: &[f32]) -> f64 {
+    let dot: f64 = a.iter().zip(b).map(|(x, y)| f64::from(*x) * f64::from(*y)).sum();
+    let norm = |v: &[f32]| v.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
+    let n = norm(a) * norm(b);
+    if n > 1e-12 {
+        dot / n
+    } else {
+        1.0
+    }
 }
 
 /// [`blend`] under `rule`.
@@ -101,23 +122,37 @@ pub fn blend_with(
             p.act_dim()
         )));
     }
+    let actions: Vec<Vec<f32>> = members
+        .iter()
+        .map(|(p, _)| p.act(obs))
+        .collect::<Result<_, _>>()?;
+    let heaviest = (0..members.len())
+        .max_by(|&a, &b| members[a].1.total_cmp(&members[b].1).then(b.cmp(&a)))
+        .unwrap_or(0);
+    let ad = act_dim.max(1);
     let mut blended = vec![0.0f64; obs.len() / obs_dim.max(1) * act_dim];
-    let mut norms = vec![0.0f64; blended.len() / act_dim.max(1)];
-    for (policy, weight) in members {
-        let actions = policy.act(obs)?;
-        for (b, a) in blended.iter_mut().zip(&actions) {
-            *b += weight * f64::from(*a);
+    for (r, out) in blended.chunks_mut(ad).enumerate() {
+        let row = |k: usize| &actions[k][r * ad..(r + 1) * ad];
+        let opposed = rule == BlendRule::Agreeing
+            && (0..members.len()).any(|k| k != heaviest && cosine(row(k), row(heaviest)) < AGREEMENT);
+        if opposed {
+            for (o, a) in out.iter_mut().zip(row(heaviest)) {
+                *o = f64::from(*a);
+            }
+            continue;
         }
-        for (n, a) in norms.iter_mut().zip(actions.chunks(act_dim.max(1))) {
-            *n += weight * a.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
+        let mut norm = 0.0;
+        for (k, (_, weight)) in members.iter().enumerate() {
+            for (o, a) in out.iter_mut().zip(row(k)) {
+                *o += weight * f64::from(*a);
+            }
+            norm += weight * row(k).iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
         }
-    }
-    if rule == BlendRule::NormPreserving {
-        for (row, want) in blended.chunks_mut(act_dim.max(1)).zip(&norms) {
-            let have = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if rule == BlendRule::NormPreserving {
+            let have = out.iter().map(|x| x * x).sum::<f64>().sqrt();
             if have > 1e-12 {
-                row.iter_mut()
-                    .for_each(|x| *x = (*x * want / have).clamp(-1.0, 1.0));
+                out.iter_mut()
+                    .for_each(|x| *x = (*x * norm / have).clamp(-1.0, 1.0));
             }
         }
     }
@@ -249,6 +284,29 @@ mod tests {
     }
 
     #[test]
+    fn the_default_blend_sums_agreeing_members_and_follows_the_heaviest_where_they_oppose() {
+        let (a, b) = (random_policy(6), random_policy(7));
+        let obs: Vec<f32> = (0..64 * 28).map(|i| (i as f32 * 0.113).sin()).collect();
+        let members = [(&a, 0.4), (&b, 0.6)];
+        let got = blend(&members, &obs).unwrap();
+        let sum = blend_with(&members, &obs, BlendRule::Sum).unwrap();
+        let (aa, ab) = (a.act(&obs).unwrap(), b.act(&obs).unwrap());
+        let (mut agreeing, mut opposed) = (0, 0);
+        for r in 0..64 {
+            let (ra, rb) = (&aa[2 * r..2 * r + 2], &ab[2 * r..2 * r + 2]);
+            let row = &got[2 * r..2 * r + 2];
+            if cosine(ra, rb) < AGREEMENT {
+                opposed += 1;
+                assert_eq!(row, &[f64::from(rb[0]), f64::from(rb[1])], "row {r}: the heavier member");
+            } else {
+                agreeing += 1;
+                assert_eq!(row, &sum[2 * r..2 * r + 2], "row {r}: the weighted sum");
+            }
+        }
+        assert!(agreeing > 0 && opposed > 0, "{agreeing} agreeing, {opposed} opposed rows");
+    }
+
+    #[test]
     fn controllers_act_as_the_actor_and_as_the_blend() {
         let (a, b) = (random_policy(4), random_policy(5));
         let obs: Vec<f32> = (0..3 * 28).map(|i| (i as f32 * 0.21).sin()).collect();
@@ -256,7 +314,7 @@ mod tests {
         controller(a.clone())(&obs, &mut actions);
         assert_eq!(actions, a.act(&obs).unwrap());
         let members = [(&a, 0.25), (&b, 0.75)];
-        for rule in [BlendRule::Sum, BlendRule::NormPreserving] {
+        for rule in [BlendRule::Agreeing, BlendRule::Sum, BlendRule::NormPreserving] {
             let want: Vec<f32> = blend_with(&members, &obs, rule)
                 .unwrap()
                 .into_iter()

@@ -18,8 +18,9 @@ pub struct ScenarioArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub task: String,
     /// Policy for the learning team: `random`, `scripted`, a skill file (`*.safetensors`), or a blend
-    /// of skill files `blend:FILE=WEIGHT,FILE=WEIGHT…` acting with `a = Σ w_j μ_j(o)`
-    /// (`blend-norm:…`: rescaled to the members' mean action norm).
+    /// of skill files `blend:FILE=WEIGHT,FILE=WEIGHT…` acting as `/v1/act` blends (`a = Σ w_j μ_j(o)`
+    /// where the members agree, the heaviest member where they oppose; `blend-sum:…`: the weighted
+    /// sum everywhere; `blend-norm:…`: the sum rescaled to the members' mean action norm).
     #[arg(long, default_value = "random")]
     pub policy: String,
     /// Episode length in steps (default: the simulator's 200).

@@ -13,10 +13,17 @@ pub fn select_policy(name: &str, cfg: &mut SimConfig, seed: u64) -> Result<Contr
     match name {
         "random" => Ok(Box::new(policy::random(seed))),
         "scripted" => Ok(Box::new(policy::scripted(cfg))),
-        spec if spec.starts_with("blend:") || spec.starts_with("blend-norm:") => {
-            let (rule, list) = match spec.strip_prefix("blend:") {
-                Some(list) => (BlendRule::Sum, list),
-                None => (BlendRule::NormPreserving, &spec["blend-norm:".len()..]),
+        spec if spec.starts_with("blend") && spec.contains(':') => {
+            let (head, list) = spec.split_once(':').expect("contains `:`");
+            let rule = match head {
+                "blend" => BlendRule::default(),
+                "blend-sum" => BlendRule::Sum,
+                "blend-norm" => BlendRule::NormPreserving,
+                other => {
+                    return Err(InputError::new(format!(
+                        "--policy: unknown blend `{other}:` (expected blend:, blend-sum: or blend-norm:)"
+                    )))
+                }
             };
             Ok(blend_controller(parse_blend(list, cfg)?, rule))
         }
@@ -40,8 +47,8 @@ fn load_actor(path: &str, cfg: &mut SimConfig) -> Result<Policy, InputError> {
     Ok(actor)
 }
 
-/// `FILE=WEIGHT,FILE=WEIGHT…` of `--policy blend:…`: the decision's blend `a = Σ w_j μ_j(o)`
-/// (docs/model.md#decision-rule), weights as given (positive and finite).
+/// `FILE=WEIGHT,FILE=WEIGHT…` of `--policy blend:…`: the decision's blend (`/v1/act`'s,
+/// docs/answers.md#blends), weights as given (positive and finite).
 fn parse_blend(spec: &str, cfg: &mut SimConfig) -> Result<Vec<(Policy, f64)>, InputError> {
     let mut members = Vec::new();
     for part in spec.split(',').filter(|p| !p.is_empty()) {
@@ -76,7 +83,7 @@ mod tests {
     use crate::cli::sim::flags::tests::scenario;
 
     #[test]
-    fn blend_policies_are_checked_and_act_with_the_weighted_sum() {
+    fn blend_policies_are_checked_and_blend_sum_acts_with_the_weighted_sum() {
         let mut cfg = scenario_config(&scenario("fixed,6", "flocking", "1,0,0.6,3")).unwrap();
         for (spec, want) in [
             ("blend:", "name at least one"),
@@ -105,7 +112,8 @@ mod tests {
             format!("{root}/skills/floc_3_fixed.safetensors"),
             format!("{root}/skills/floc_4_fixed.safetensors"),
         );
-        let mut blend = select_policy(&format!("blend:{a}=0.25,{b}=0.75"), &mut cfg, 0).unwrap();
+        let mut blend =
+            select_policy(&format!("blend-sum:{a}=0.25,{b}=0.75"), &mut cfg, 0).unwrap();
         let load = |p: &str| Policy::from_safetensors(&std::fs::read(p).unwrap()).unwrap();
         let obs: Vec<f32> = (0..cfg.obs_dim()).map(|i| (i as f32 * 0.3).sin()).collect();
         let (pa, pb) = (load(&a).act(&obs).unwrap(), load(&b).act(&obs).unwrap());
