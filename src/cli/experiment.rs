@@ -1,5 +1,6 @@
 //! `skillgraph experiment …`: the flags of the paper's experiments and what they print; the
-//! experiments themselves are `skillgraph_lab` (`refine`: Fig. 7 h and j, `rho-succ`: Table III).
+//! experiments themselves are `skillgraph_lab` (`refine`: Fig. 7 h and j, `rho-succ`: Table III,
+//! `answers`: answers judged by outcome).
 
 use std::path::PathBuf;
 
@@ -30,6 +31,43 @@ pub enum ExperimentCommand {
     /// Table III (paper §V-C): ρ_succ of high-level MAPPO for several numbers of available skills
     /// and five test cases, beside the skill graph under the same decision protocol (docs/hrl.md).
     RhoSucc(crate::cli::rho_succ::RhoSuccArgs),
+    /// Answers judged by outcome (docs/answers.md): seeded random queries over each family's
+    /// box and both arenas, the graph's answer, the nearest-class lookup and the designed
+    /// similarity's answer run in the simulator beside every library skill of that family and
+    /// arena; figures, a CSV of every query, decision maps and the atlas's calibration.
+    Answers(AnswersArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct AnswersArgs {
+    /// Library directory (manifest, skill files, `atlas.json`).
+    #[arg(long, default_value = "skills")]
+    pub library: PathBuf,
+    /// The graph model file (default `<library>/graph.safetensors`, the shipped model).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// The outcome atlas (default `<library>/atlas.json`; `library atlas` writes it).
+    #[arg(long)]
+    pub atlas: Option<PathBuf>,
+    /// Random queries.
+    #[arg(long, default_value_t = 500)]
+    pub queries: usize,
+    /// Seed of the queries (their episodes are seeded from it too).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Episodes per policy at a flocking query (500 steps each).
+    #[arg(long, default_value_t = 1)]
+    pub flocking_episodes: usize,
+    /// Episodes per policy at an adversarial query.
+    #[arg(long, default_value_t = 2)]
+    pub adversarial_episodes: usize,
+    /// Output directory of the CSV and the decision maps.
+    #[arg(long, default_value = "runs/answers")]
+    pub out: PathBuf,
+    /// Also judge the outcome layer: the graph's answer revised by the atlas's expected outcome
+    /// (a select or blend expected to miss the bar becomes the best expected skill or a refine).
+    #[arg(long)]
+    pub outcome: bool,
 }
 
 #[derive(Debug, clap::Args)]
@@ -73,7 +111,42 @@ pub fn run(command: ExperimentCommand) -> anyhow::Result<()> {
     match command {
         ExperimentCommand::Refine(args) => refine(args),
         ExperimentCommand::RhoSucc(args) => crate::cli::rho_succ::run(args),
+        ExperimentCommand::Answers(args) => answers(args),
     }
+}
+
+fn answers(args: AnswersArgs) -> anyhow::Result<()> {
+    use crate::lab::answers::{self, deciders::Deciders, maps, Options};
+    use crate::marl::atlas::{Atlas, ATLAS_FILE};
+    if args.queries == 0 {
+        return Err(InputError::new("--queries: must be at least 1").into());
+    }
+    let library = Library::load(&args.library)
+        .map_err(|e| InputError::new(format!("--library: {e}")))?;
+    let model_path = args
+        .model
+        .unwrap_or_else(|| args.library.join("graph.safetensors"));
+    let model = crate::graph::GraphModel::load(&model_path, &library)
+        .map_err(|e| InputError::new(format!("--model: {e}")))?;
+    let atlas_path = args.atlas.unwrap_or_else(|| args.library.join(ATLAS_FILE));
+    let atlas = Atlas::load(&atlas_path).map_err(|e| {
+        InputError::new(format!("--atlas: {e} (`library atlas` writes it)"))
+    })?;
+    let policies = crate::lab::atlas::load_policies(&library, &args.library)?;
+    let options = Options {
+        queries: args.queries,
+        seed: args.seed,
+        flocking_episodes: args.flocking_episodes,
+        adversarial_episodes: args.adversarial_episodes,
+        out: args.out.clone(),
+        outcome: args.outcome,
+    };
+    let mut stdout = std::io::stdout();
+    answers::run(&library, &model, &policies, &atlas, &options, &mut stdout)?;
+    for path in maps::draw(&Deciders::new(&library, &model, None)?, &atlas, &args.out)? {
+        println!("wrote {}", path.display());
+    }
+    Ok(())
 }
 
 /// `values` (in the order of `features`) picked by `names`.

@@ -3,6 +3,8 @@
 //! training the skill library, and the one rule that says when a decision succeeded. The command
 //! line parses and prints; the models, libraries and skill files it loads come in as values.
 
+pub mod answers;
+pub mod atlas;
 pub mod input;
 pub mod library_training;
 pub mod refine;

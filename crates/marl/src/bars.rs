@@ -59,30 +59,123 @@ fn at_least(name: &str, value: f64, bar: f64, goal_only: bool) -> Criterion {
     }
 }
 
-/// Checks `evaluation` (made in an arena with `boundary`) against the bars above.
-pub fn check(evaluation: &Evaluation, boundary: Boundary) -> BarCheck {
-    let min_order = match boundary {
+/// The figures a bar judges, of an evaluation or an atlas cell: flocking distance error / d_ref
+/// and order, adversarial win rate and both teams' survivors (means over the episodes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "family", rename_all = "lowercase")]
+pub enum BarMetrics {
+    Flocking {
+        distance_error_ratio: f64,
+        order: f64,
+    },
+    Adversarial {
+        win_rate: f64,
+        red_alive: f64,
+        green_alive: f64,
+    },
+}
+
+impl BarMetrics {
+    /// The bar figures of `evaluation`.
+    pub fn of(evaluation: &Evaluation) -> Self {
+        match evaluation {
+            Evaluation::Flocking(f) => BarMetrics::Flocking {
+                distance_error_ratio: f.distance_error_ratio.mean,
+                order: f.order.mean,
+            },
+            Evaluation::Adversarial(a) => BarMetrics::Adversarial {
+                win_rate: a.win_rate,
+                red_alive: a.red_alive.mean,
+                green_alive: a.green_alive.mean,
+            },
+        }
+    }
+
+    /// The figures as numbers in declaration order (for averaging and interpolation).
+    pub fn values(&self) -> Vec<f64> {
+        match *self {
+            BarMetrics::Flocking {
+                distance_error_ratio,
+                order,
+            } => vec![distance_error_ratio, order],
+            BarMetrics::Adversarial {
+                win_rate,
+                red_alive,
+                green_alive,
+            } => vec![win_rate, red_alive, green_alive],
+        }
+    }
+
+    /// The same family's figures from `values` (in [`Self::values`] order).
+    pub fn with_values(&self, values: &[f64]) -> Self {
+        match self {
+            BarMetrics::Flocking { .. } => BarMetrics::Flocking {
+                distance_error_ratio: values[0],
+                order: values[1],
+            },
+            BarMetrics::Adversarial { .. } => BarMetrics::Adversarial {
+                win_rate: values[0],
+                red_alive: values[1],
+                green_alive: values[2],
+            },
+        }
+    }
+
+    /// One figure per family for comparing answers, higher is better (docs/answers.md):
+    /// flocking the bar multiple of the weaker criterion, min(0.25 / ratio, order / order bar),
+    /// at least 1 exactly where both criteria pass; adversarial the survivor margin green alive −
+    /// red alive, the library's own ranking of adversarial policies.
+    pub fn score(&self, boundary: Boundary) -> f64 {
+        match *self {
+            BarMetrics::Flocking {
+                distance_error_ratio,
+                order,
+            } => (FLOCKING_MAX_ERROR_RATIO / distance_error_ratio.max(1e-9))
+                .min(order / min_order(boundary)),
+            BarMetrics::Adversarial {
+                red_alive,
+                green_alive,
+                ..
+            } => green_alive - red_alive,
+        }
+    }
+}
+
+/// The flocking order bar of an arena with `boundary`.
+pub fn min_order(boundary: Boundary) -> f64 {
+    match boundary {
         Boundary::Periodic => FLOCKING_MIN_ORDER,
         Boundary::Fixed => FLOCKING_FIXED_MIN_ORDER,
-    };
-    let criteria = match evaluation {
-        Evaluation::Flocking(f) => vec![
+    }
+}
+
+/// Checks `evaluation` (made in an arena with `boundary`) against the bars above.
+pub fn check(evaluation: &Evaluation, boundary: Boundary) -> BarCheck {
+    check_metrics(&BarMetrics::of(evaluation), boundary)
+}
+
+/// Checks bar figures (measured in an arena with `boundary`) against the bars above.
+pub fn check_metrics(metrics: &BarMetrics, boundary: Boundary) -> BarCheck {
+    let criteria = match *metrics {
+        BarMetrics::Flocking {
+            distance_error_ratio,
+            order,
+        } => vec![
             at_most(
                 "distance_error_ratio",
-                f.distance_error_ratio.mean,
+                distance_error_ratio,
                 FLOCKING_MAX_ERROR_RATIO,
                 false,
             ),
-            at_least("order", f.order.mean, min_order, false),
+            at_least("order", order, min_order(boundary), false),
         ],
-        Evaluation::Adversarial(a) => vec![
-            at_most(
-                "red_alive",
-                a.red_alive.mean,
-                ADVERSARIAL_MAX_RED_ALIVE,
-                false,
-            ),
-            at_least("win_rate", a.win_rate, ADVERSARIAL_GOAL_WIN_RATE, true),
+        BarMetrics::Adversarial {
+            win_rate,
+            red_alive,
+            ..
+        } => vec![
+            at_most("red_alive", red_alive, ADVERSARIAL_MAX_RED_ALIVE, false),
+            at_least("win_rate", win_rate, ADVERSARIAL_GOAL_WIN_RATE, true),
         ],
     };
     let passed = criteria.iter().all(|c| c.passed || c.goal_only);

@@ -9,6 +9,7 @@ use skillgraph_sim::metrics::mean_std;
 use skillgraph_sim::{render, BatchEnv, RedModel, SimConfig, Task};
 
 use crate::mlp::Mlp;
+use crate::policy::{blend_learner_rows, Policy};
 use crate::rollout::GroupActor;
 use crate::MarlError;
 
@@ -155,10 +156,28 @@ impl Evaluation {
     }
 }
 
+/// What acts in an evaluation: one actor, batched over the episodes, or a blend of policies
+/// acting as `/v1/act` blends them ([`blend_learner_rows`]).
+#[derive(Clone, Copy)]
+pub enum Acting<'a> {
+    Actor(&'a Mlp),
+    Blend(&'a [(&'a Policy, f64)]),
+}
+
 /// Runs `cfg.episodes` deterministic episodes of `actor` in parallel (episode k seeded
 /// `first_seed + k`) and, if `snapshot` is given, renders episode 0's final state there.
 pub fn evaluate(
     actor: &Mlp,
+    sim: &SimConfig,
+    cfg: &EvalConfig,
+    snapshot: Option<&Path>,
+) -> Result<Evaluation, MarlError> {
+    evaluate_acting(Acting::Actor(actor), sim, cfg, snapshot)
+}
+
+/// [`evaluate`] of whatever `acting` names.
+pub fn evaluate_acting(
+    acting: Acting<'_>,
     sim: &SimConfig,
     cfg: &EvalConfig,
     snapshot: Option<&Path>,
@@ -189,7 +208,15 @@ pub fn evaluate(
     let mut window_steps = vec![0u32; n];
     while batch.envs().iter().any(|e| !e.done()) {
         let running: Vec<bool> = batch.envs().iter().map(|e| !e.done()).collect();
-        group.act(actor, batch.envs().iter(), &mut actions, None);
+        match acting {
+            Acting::Actor(actor) => group.act(actor, batch.envs().iter(), &mut actions, None),
+            Acting::Blend(members) => {
+                let block = actions.len() / n;
+                for (env, out) in batch.envs().iter().zip(actions.chunks_mut(block)) {
+                    out.copy_from_slice(&blend_learner_rows(env, members)?);
+                }
+            }
+        }
         batch.step(&actions);
         for (k, env) in batch.envs().iter().enumerate().filter(|(k, _)| running[*k]) {
             let info = env.info();

@@ -1,6 +1,7 @@
 //! local-MADDPG (docs/training.md): actor and local critic per homogeneous group, replay
 //! buffer, training, evaluation and fine-tuning of swarm skills.
 
+pub mod atlas;
 pub mod backprop;
 pub mod bars;
 pub mod buffer;

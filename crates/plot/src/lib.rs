@@ -1,11 +1,12 @@
 //! PNG charts in one plotting style (`style`): line charts with the legend beside the data
-//! (`line`), bar charts of scores (`bar`), both with an embedded font (`font`), so plots work in
+//! (`line`), bar charts of scores (`bar`), categorical maps of 2-D slices (`map`), all with an embedded font (`font`), so plots work in
 //! slim containers without system fonts. The swarm pictures of the simulator use the same font
 //! and palette.
 
 mod bar;
 mod font;
 mod line;
+mod map;
 pub mod style;
 
 use std::path::Path;
@@ -13,6 +14,7 @@ use std::path::Path;
 pub use bar::bar_chart;
 pub use font::{ensure_font, FONT};
 pub use line::{Chart, Series};
+pub use map::{map_chart, Panel, Tile};
 pub use style::Dash;
 
 #[derive(Debug, thiserror::Error)]

@@ -1,6 +1,8 @@
 //! `skillgraph library …`: train the skills of a library manifest with local-MADDPG (resumable,
-//! several at a time) and print the trained library's table of episodes, time and bars.
+//! several at a time), print the trained library's table of episodes, time and bars, and
+//! measure its outcome atlas.
 
+pub mod atlas;
 pub mod report;
 pub mod train;
 
@@ -17,6 +19,19 @@ pub enum LibraryCommand {
     Train(LibraryTrainArgs),
     /// Print the trained library as a Markdown table: skill, episodes, time, metrics vs bar.
     Report(LibraryReportArgs),
+    /// Measure every trained skill, and the blends of neighbouring classes, on seeded episodes
+    /// over a grid of its family's feature box and write the outcome atlas (docs/answers.md).
+    Atlas(LibraryAtlasArgs),
+}
+
+#[derive(Debug, clap::Args)]
+pub struct LibraryAtlasArgs {
+    /// Library directory holding `library.json` and the skill files.
+    #[arg(long, default_value = "skills")]
+    pub dir: PathBuf,
+    /// Where to write the atlas (default `<dir>/atlas.json`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -56,5 +71,6 @@ pub fn run(command: LibraryCommand) -> anyhow::Result<()> {
     match command {
         LibraryCommand::Train(args) => train::train(args),
         LibraryCommand::Report(args) => report::report(args),
+        LibraryCommand::Atlas(args) => atlas::atlas(args),
     }
 }

@@ -3,6 +3,7 @@
 
 mod batch;
 mod classes;
+mod designed;
 mod draw;
 mod entity;
 mod margin;

@@ -5,7 +5,6 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use anyhow::Context;
 use skillgraph_graph::Library;
 use skillgraph_marl::hrl::StageSkills;
 use skillgraph_marl::policy::Policy;
@@ -46,17 +45,7 @@ pub fn load_policies(
     dir: &Path,
     survivors: &Path,
 ) -> anyhow::Result<HashMap<String, Policy>> {
-    let mut policies = HashMap::new();
-    for entry in &library.skills {
-        if let Some(w) = &entry.weights {
-            let path = dir.join(w);
-            let bytes =
-                std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-            let policy = Policy::from_safetensors(&bytes)
-                .with_context(|| format!("reading {}", path.display()))?;
-            policies.insert(entry.name.clone(), policy);
-        }
-    }
+    let mut policies = crate::atlas::load_policies(library, dir)?;
     let bytes = std::fs::read(survivors).map_err(|e| {
         InputError::new(format!(
             "--survivors-skill: cannot read {}: {e} (train it: docs/hrl.md)",
