@@ -11,3 +11,17 @@ ALTER TABLE skills ADD COLUMN forced_by TEXT;
 -- What a job does: fine-tune a base skill for a target, or qualify an uploaded skill.
 ALTER TABLE jobs ADD COLUMN kind TEXT NOT NULL DEFAULT 'refine'
     CHECK (kind IN ('refine', 'qualify'));
+
+-- The outcome atlas (docs/answers.md): the grids it measures over, and each skill's or blend's
+-- measured cells, kept with the skill named first among its members.
+CREATE TABLE atlas_grids (
+    id   INTEGER PRIMARY KEY CHECK (id = 1),
+    body TEXT NOT NULL
+);
+CREATE TABLE atlas_entries (
+    id      INTEGER PRIMARY KEY,
+    skill   TEXT NOT NULL REFERENCES skills (name),
+    -- The members and arena, e.g. `floc_3_fixed+floc_4_fixed|1,6`: one entry each.
+    key     TEXT NOT NULL UNIQUE,
+    body    TEXT NOT NULL
+);

@@ -13,6 +13,7 @@ mod jobs;
 mod library;
 mod limits;
 mod openapi;
+mod outcome;
 mod paper;
 mod readme;
 mod replicas;

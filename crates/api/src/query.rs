@@ -8,7 +8,8 @@ use axum::Json;
 use serde::Serialize;
 use skillgraph_graph::Query;
 use skillgraph_wire::query::{
-    BatchRequest, BatchResponse, JobRefView, QueryRequest, QueryResponse,
+    AtlasCellView, BatchRequest, BatchResponse, ExpectedView, JobRefView, QueryRequest,
+    QueryResponse,
 };
 
 use super::extract::{self, Authorized, JsonBody};
@@ -27,6 +28,7 @@ pub(super) fn response(answer: Answer) -> QueryResponse {
         result,
         job,
         job_note,
+        expected,
     } = answer;
     let job = job.map(|j| JobRefView {
         id: j.id,
@@ -34,7 +36,20 @@ pub(super) fn response(answer: Answer) -> QueryResponse {
         href: format!("/v1/jobs/{}", j.id),
         result_skill: j.result_skill,
     });
-    QueryResponse::new(result, job, job_note)
+    let mut response = QueryResponse::new(result, job, job_note);
+    response.expected = expected.map(|e| ExpectedView {
+        metrics: serde_json::json!(e.metrics),
+        cells: e
+            .cells
+            .into_iter()
+            .map(|c| AtlasCellView {
+                task: c.task,
+                weight: c.weight,
+            })
+            .collect(),
+        misses_bar: e.misses_bar,
+    });
+    response
 }
 
 pub(super) fn with_version(version: &str, body: impl Serialize) -> Response {

@@ -45,6 +45,8 @@ pub struct Answer {
     pub job: Option<JobRecord>,
     /// For a refine decision: why no job was queued, or what the reused job's skill is waiting for.
     pub job_note: Option<String>,
+    /// What the acting skill (or blend) is expected to do here, from the outcome atlas.
+    pub expected: Option<skillgraph_marl::atlas::Expected>,
 }
 
 /// What a refine decision led to: a job (new, open or finished) and a note for the caller.
@@ -152,11 +154,13 @@ impl Service {
         result: QueryResult,
         caller: &Caller,
     ) -> Result<Answer, ServiceError> {
+        let expected = self.expected_outcome(schema, query, &result.decision);
         if result.decision.kind != DecisionKind::Refine {
             return Ok(Answer {
                 result,
                 job: None,
                 job_note: None,
+                expected,
             });
         }
         let refinement = match (self.config.jobs.enqueue, caller.role) {
@@ -187,6 +191,7 @@ impl Service {
             result,
             job: refinement.job,
             job_note: refinement.note,
+            expected,
         })
     }
 

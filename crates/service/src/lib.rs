@@ -10,6 +10,7 @@ mod error;
 pub mod jobs;
 pub mod library;
 pub mod models;
+mod outcome;
 mod replicas;
 pub mod training;
 pub mod weights;
@@ -36,6 +37,8 @@ pub struct Service {
     actors: act::ActorCache,
     /// Signalled on every library change; the retrain scheduler listens.
     library_changed: Arc<Notify>,
+    /// The outcome atlas, when one was imported (docs/answers.md).
+    atlas: arc_swap::ArcSwapOption<skillgraph_marl::atlas::Atlas>,
 }
 
 impl Service {
@@ -44,6 +47,8 @@ impl Service {
     pub async fn start(config: Config) -> Result<Arc<Service>, ServiceError> {
         let service = Service::connect(config).await?;
         service.import_library_if_new().await?;
+        service.import_atlas_if_none().await?;
+        service.load_atlas().await?;
         service.fail_interrupted_runs().await?;
         // Imported first (under the write lock), so a replica starting beside the one that
         // imports loads the imported version instead of training one.
@@ -71,6 +76,8 @@ impl Service {
     pub async fn open(config: Config) -> Result<Arc<Service>, ServiceError> {
         let service = Service::connect(config).await?;
         service.import_library_if_new().await?;
+        service.import_atlas_if_none().await?;
+        service.load_atlas().await?;
         service.import_model_if_none().await?;
         service.load_active_model().await?;
         Ok(service)
@@ -94,6 +101,7 @@ impl Service {
             batcher,
             actors: act::ActorCache::default(),
             library_changed: Arc::new(Notify::new()),
+            atlas: arc_swap::ArcSwapOption::empty(),
         }))
     }
 

@@ -8,6 +8,7 @@
 //! sibling modules that each own their dialect's queries. Both read and write the domain types of
 //! [`records`]; what their rows share is decoded once, in [`rows`].
 
+pub mod atlas;
 pub mod catalog;
 mod conn;
 mod dispatch;

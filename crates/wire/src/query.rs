@@ -145,6 +145,28 @@ pub struct JobRefView {
     pub result_skill: Option<String>,
 }
 
+/// An outcome-atlas cell the expected figures were interpolated from.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct AtlasCellView {
+    /// The cell's task features (the family's order).
+    pub task: Vec<f64>,
+    /// Its interpolation weight (the weights sum to 1).
+    pub weight: f64,
+}
+
+/// What the acting skill (or blend) is expected to do at the query, from the outcome atlas
+/// (docs/answers.md): measured figures interpolated between grid cells, no simulation.
+#[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
+pub struct ExpectedView {
+    /// The library's bar figures: `{"family": "flocking", "distance_error_ratio", "order"}` or
+    /// `{"family": "adversarial", "win_rate", "red_alive", "green_alive"}`.
+    #[schema(schema_with = crate::docs::object)]
+    pub metrics: serde_json::Value,
+    pub cells: Vec<AtlasCellView>,
+    /// The expected figures miss the library's bar.
+    pub misses_bar: bool,
+}
+
 /// The answer to one query.
 #[derive(Clone, Debug, Serialize, Deserialize, ToSchema)]
 pub struct QueryResponse {
@@ -160,10 +182,15 @@ pub struct QueryResponse {
     /// For a `refine` decision: why no job was queued (anonymous caller, quota, disabled), or
     /// what the succeeded job's skill is waiting for; `null` otherwise.
     pub job_note: Option<String>,
+    /// What the acting skills are expected to do here (the outcome atlas); `null` when the atlas
+    /// has no entry for them in this arena.
+    #[serde(default)]
+    pub expected: Option<ExpectedView>,
 }
 
 impl QueryResponse {
-    /// The engine's answer, with the refine job it led to (if any) and the note about it.
+    /// The engine's answer, with the refine job it led to (if any) and the note about it (the
+    /// expected outcome is set by the caller that has the atlas).
     pub fn new(result: QueryResult, job: Option<JobRefView>, job_note: Option<String>) -> Self {
         let QueryResult {
             model_version,
@@ -217,6 +244,7 @@ impl QueryResponse {
             },
             job,
             job_note,
+            expected: None,
         }
     }
 }

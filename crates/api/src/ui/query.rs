@@ -23,11 +23,38 @@ use super::{html_page, UiError, UiResult, BASE};
 use crate::AppState;
 use skillgraph_service::auth::Caller;
 use skillgraph_service::auth::Permission;
+use skillgraph_marl::atlas::Expected;
+use skillgraph_marl::bars::BarMetrics;
 use skillgraph_service::jobs::Answer;
 use skillgraph_service::ServiceError;
 
 /// Ranking rows asked for when the form leaves `top_k` at its default.
 const DEFAULT_TOP_K: &str = "10";
+/// What the acting skills are expected to do at the query (the outcome atlas), beside the decision.
+fn expected_section(expected: Option<&Expected>) -> Markup {
+    let Some(e) = expected else {
+        return html! { p.muted #expected { "Expected outcome: the atlas has no entry for the acting skills in this arena." } };
+    };
+    let figures: Vec<(&str, f64)> = match e.metrics {
+        BarMetrics::Flocking { distance_error_ratio, order } => {
+            vec![("distance error / d_ref", distance_error_ratio), ("order", order)]
+        }
+        BarMetrics::Adversarial { win_rate, red_alive, green_alive } => vec![
+            ("win rate", win_rate),
+            ("red alive", red_alive),
+            ("green alive", green_alive),
+        ],
+    };
+    html! {
+        div #expected {
+            h3 { "Expected outcome "
+                @if e.misses_bar { span.status.bad { "misses the library's bar" } } @else { span.status.ok { "meets the library's bar" } } }
+            p { @for (i, (name, value)) in figures.iter().enumerate() { @if i > 0 { ", " } (name) " " (num(*value, 3)) } "." }
+            p.muted { "Interpolated from " (e.cells.len()) " atlas cell" @if e.cells.len() != 1 { "s" } " measured in the simulator (docs/answers.md)." }
+        }
+    }
+}
+
 /// The optional decision settings, as form fields and query keys.
 const OPTIONS: [(&str, &str, &str); 4] = [
     (
@@ -328,6 +355,7 @@ fn page_body(viewer: &Viewer, schema: &Schema, r: &Rendered) -> Markup {
                 @if let Some(job) = &answer.job {
                     p #refine-job { "Refine job " a href={(BASE) "/jobs/" (job.id)} { "#" (job.id) } " (" (job.status.as_str()) "); meanwhile the base skill runs." }
                 }
+                (expected_section(answer.expected.as_ref()))
                 p.muted { "Answered by graph version " code { (result.model_version) } "." }
                 @let chosen: Vec<&str> = d.skills.iter().map(|m| m.skill.as_str()).collect();
                 @let bars: Vec<Bar> = result.ranking.iter().map(|s| Bar {

@@ -2,6 +2,7 @@
 //! clock as `sg_now()`, ids from `RETURNING`), the mirror image of [`crate::sqlite`], plus the
 //! locks and channels replicas coordinate with.
 
+pub(crate) mod atlas;
 pub(crate) mod catalog;
 pub(crate) mod jobs;
 pub(crate) mod models;

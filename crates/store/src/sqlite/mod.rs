@@ -2,6 +2,7 @@
 //! as `strftime(…, 'now')` UTC text, ids from `last_insert_rowid()`), the mirror image of
 //! [`crate::postgres`].
 
+pub(crate) mod atlas;
 pub(crate) mod catalog;
 pub(crate) mod jobs;
 pub(crate) mod models;
