@@ -40,6 +40,25 @@ pub struct HttpBenchArgs {
     /// Training iterations when no model is given.
     #[arg(long, default_value_t = 5)]
     pub iterations: usize,
+    /// CPUs the server runs on (`taskset -c` list, e.g. `0`); default: any.
+    #[arg(long)]
+    pub server_cpus: Option<String>,
+    /// CPUs the load generator (this process) runs on (e.g. `1`), so the two do not share a core.
+    #[arg(long)]
+    pub client_cpus: Option<String>,
+}
+
+/// Pins process `pid` and its threads to `cpus` (a `taskset -c` list).
+fn pin(pid: u32, cpus: &str) -> anyhow::Result<()> {
+    let status = Command::new("taskset")
+        .args(["-a", "-p", "-c", cpus, &pid.to_string()])
+        .stdout(Stdio::null())
+        .status()
+        .context("cannot run taskset (util-linux)")?;
+    if !status.success() {
+        bail!("taskset could not pin process {pid} to CPUs `{cpus}`");
+    }
+    Ok(())
 }
 
 /// Resident set size of a process in MiB, from /proc.
@@ -286,6 +305,21 @@ pub fn run(args: HttpBenchArgs) -> anyhow::Result<()> {
     }
     let server = start_server(&args)?;
     let pid = server.child.id();
+    if let Some(cpus) = &args.server_cpus {
+        pin(pid, cpus)?;
+    }
+    // Before the runtime starts its threads, which inherit the mask.
+    if let Some(cpus) = &args.client_cpus {
+        pin(std::process::id(), cpus)?;
+    }
+    println!(
+        "http_server_cpus {} cpus",
+        args.server_cpus.as_deref().unwrap_or("any")
+    );
+    println!(
+        "http_client_cpus {} cpus",
+        args.client_cpus.as_deref().unwrap_or("any")
+    );
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
