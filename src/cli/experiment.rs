@@ -121,17 +121,16 @@ fn answers(args: AnswersArgs) -> anyhow::Result<()> {
     if args.queries == 0 {
         return Err(InputError::new("--queries: must be at least 1").into());
     }
-    let library = Library::load(&args.library)
-        .map_err(|e| InputError::new(format!("--library: {e}")))?;
+    let library =
+        Library::load(&args.library).map_err(|e| InputError::new(format!("--library: {e}")))?;
     let model_path = args
         .model
         .unwrap_or_else(|| args.library.join("graph.safetensors"));
     let model = crate::graph::GraphModel::load(&model_path, &library)
         .map_err(|e| InputError::new(format!("--model: {e}")))?;
     let atlas_path = args.atlas.unwrap_or_else(|| args.library.join(ATLAS_FILE));
-    let atlas = Atlas::load(&atlas_path).map_err(|e| {
-        InputError::new(format!("--atlas: {e} (`library atlas` writes it)"))
-    })?;
+    let atlas = Atlas::load(&atlas_path)
+        .map_err(|e| InputError::new(format!("--atlas: {e} (`library atlas` writes it)")))?;
     let policies = crate::lab::atlas::load_policies(&library, &args.library)?;
     let options = Options {
         queries: args.queries,

@@ -50,7 +50,10 @@ fn axis(feature: &Feature, index: usize, classes: &[(f64, f64)]) -> Axis {
         .fold(f64::INFINITY, f64::min);
     let [lo, hi] = feature.norm.unwrap_or([
         classes.iter().map(|r| r.0).fold(f64::INFINITY, f64::min),
-        classes.iter().map(|r| r.1).fold(f64::NEG_INFINITY, f64::max),
+        classes
+            .iter()
+            .map(|r| r.1)
+            .fold(f64::NEG_INFINITY, f64::max),
     ]);
     let mut values = vec![lo, hi];
     for pair in centres.windows(2) {
@@ -91,7 +94,9 @@ pub fn grids(library: &Library, skills: &[SkillSpec]) -> anyhow::Result<Vec<Fami
                         .feature_names()
                         .iter()
                         .position(|n| *n == feature.name)
-                        .with_context(|| format!("the simulator has no {} feature", feature.name))?;
+                        .with_context(|| {
+                            format!("the simulator has no {} feature", feature.name)
+                        })?;
                     let classes: Vec<(f64, f64)> = skills
                         .iter()
                         .filter(|s| s.family == f)
@@ -165,7 +170,11 @@ fn features(library: &Library, spec: &SkillSpec) -> anyhow::Result<(Vec<f64>, Ve
 
 /// The nominal task vector of `family` (the family's order): its first skill's class midpoints,
 /// into which a query or a grid point writes the varied features.
-pub fn nominal_task(library: &Library, skills: &[SkillSpec], family: usize) -> anyhow::Result<Vec<f64>> {
+pub fn nominal_task(
+    library: &Library,
+    skills: &[SkillSpec],
+    family: usize,
+) -> anyhow::Result<Vec<f64>> {
     let spec = skills
         .iter()
         .find(|s| s.family == family)
@@ -280,7 +289,11 @@ mod tests {
         let grids = grids(&lib, &skills).unwrap();
         let axes: Vec<(&str, &[f64])> = grids
             .iter()
-            .flat_map(|g| g.axes.iter().map(|a| (a.feature.as_str(), a.values.as_slice())))
+            .flat_map(|g| {
+                g.axes
+                    .iter()
+                    .map(|a| (a.feature.as_str(), a.values.as_slice()))
+            })
             .collect();
         assert_eq!(
             axes,
@@ -288,7 +301,10 @@ mod tests {
                 ("d_ref", &[0.35, 0.4, 0.5, 0.6, 0.7, 0.8, 0.85][..]),
                 ("r_perc", &[1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0, 5.5][..]),
                 ("n_o", &[2.0, 3.0, 4.0, 5.0][..]),
-                ("r_atta", &[0.29, 0.3, 0.32, 0.34, 0.36, 0.38, 0.4, 0.41][..]),
+                (
+                    "r_atta",
+                    &[0.29, 0.3, 0.32, 0.34, 0.36, 0.38, 0.4, 0.41][..]
+                ),
             ]
         );
         assert!(grids[1].axes[0].whole && !grids[1].axes[1].whole);
@@ -307,8 +323,14 @@ mod tests {
         assert_eq!(names.len(), 40);
         assert!(names.contains(&("floc_3_fixed", "floc_4_fixed")));
         assert!(names.contains(&("floc_3_fixed", "floc_5_fixed")));
-        assert!(!names.contains(&("floc_1_fixed", "floc_5_fixed")), "floc_3 lies between");
-        assert!(!names.contains(&("floc_3_fixed", "floc_6_fixed")), "two features differ");
+        assert!(
+            !names.contains(&("floc_1_fixed", "floc_5_fixed")),
+            "floc_3 lies between"
+        );
+        assert!(
+            !names.contains(&("floc_3_fixed", "floc_6_fixed")),
+            "two features differ"
+        );
         assert!(!names.contains(&("floc_3_fixed", "floc_3_periodic")));
     }
 }

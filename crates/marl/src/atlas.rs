@@ -161,6 +161,8 @@ pub struct Expected {
     pub cells: Vec<CellUse>,
     /// The expected figures miss the library's bar.
     pub misses_bar: bool,
+    /// The query lies beyond the measured cells on some axis: the nearest cells stand in.
+    pub extrapolated: bool,
 }
 
 fn boundary_of(env: &[f64]) -> Result<Boundary, MarlError> {
@@ -314,12 +316,14 @@ pub fn expected(
     let entry = entry(atlas, members, boundary)?;
     let grid = atlas.grids.iter().find(|g| g.family == entry.family)?;
     let mut corners: Vec<(Vec<f64>, f64)> = vec![(Vec::new(), 1.0)];
+    let mut extrapolated = false;
     for axis in &grid.axes {
         let mut values: Vec<f64> = entry.cells.iter().map(|c| c.task[axis.index]).collect();
         values.sort_by(f64::total_cmp);
         values.dedup();
         let x = *task.get(axis.index)?;
         let x = if axis.whole { x.round() } else { x };
+        extrapolated |= x < values[0] - 1e-9 || x > values[values.len() - 1] + 1e-9;
         let (i, j, t) = bracket(&values, x);
         corners = corners
             .into_iter()
@@ -363,6 +367,7 @@ pub fn expected(
         misses_bar: !check_metrics(&metrics, boundary).passed,
         metrics,
         cells,
+        extrapolated,
     })
 }
 
@@ -377,7 +382,8 @@ pub struct Revised {
 }
 
 /// The outcome layer over the decision rule (docs/answers.md): the rule's answer stands where the
-/// atlas expects it to meet the bar; where it is expected to miss it (or the rule refines), the
+/// atlas expects it to meet the bar, and wherever the query lies beyond the atlas's cells (an
+/// unfamiliar task is the rule's to judge); where it is expected to miss it (or the rule refines), the
 /// candidate skill with the best expected figures is selected if it is expected to meet the bar,
 /// else the answer is a refine acting meanwhile with that skill. `refine` and `members` are the
 /// rule's answer (for a refine, its base skill); `candidates` the library's skills of the query's
@@ -396,8 +402,9 @@ pub fn revise(
         members: members.iter().map(|(s, w)| (s.to_string(), *w)).collect(),
         expected,
     };
-    if !refine && own.as_ref().is_some_and(|e| !e.misses_bar) {
-        return kept(false, own);
+    let beyond = own.as_ref().is_none_or(|e| e.extrapolated);
+    if beyond || (!refine && own.as_ref().is_some_and(|e| !e.misses_bar)) {
+        return kept(refine, own);
     }
     let Ok(boundary) = boundary_of(env) else {
         return kept(refine, own);
@@ -510,7 +517,10 @@ mod tests {
             let used = eval.first_seed..eval.first_seed + eval.episodes as u64;
             assert!(used.start >= ATLAS_SEEDS.start && used.end <= ATLAS_SEEDS.end);
             for other in [&probes, &evaluation] {
-                assert!(used.end <= other.start || used.start >= other.end, "{used:?} {other:?}");
+                assert!(
+                    used.end <= other.start || used.start >= other.end,
+                    "{used:?} {other:?}"
+                );
             }
             assert_eq!(eval.flocking_steps, 500, "the library's evaluation length");
         }
@@ -522,7 +532,10 @@ mod tests {
         assert_eq!(g.points(None).len(), 6);
         assert_eq!(g.points(None)[1], vec![0.4, 3.0]);
         let region = [(0.35, 0.65), (2.5, 3.5)];
-        assert_eq!(g.points(Some(&region)), vec![vec![0.4, 3.0], vec![0.6, 3.0]]);
+        assert_eq!(
+            g.points(Some(&region)),
+            vec![vec![0.4, 3.0], vec![0.6, 3.0]]
+        );
     }
 
     fn cell(d_ref: f64, r_perc: f64, ratio: f64, order: f64) -> Cell {
@@ -566,7 +579,13 @@ mod tests {
     #[test]
     fn expected_interpolates_the_cells_around_the_query() {
         let a = atlas();
-        let e = expected(&a, &[("floc_3_fixed", 1.0)], &[1.0, 6.0], &[1.0, 0.0, 0.5, 2.5]).unwrap();
+        let e = expected(
+            &a,
+            &[("floc_3_fixed", 1.0)],
+            &[1.0, 6.0],
+            &[1.0, 0.0, 0.5, 2.5],
+        )
+        .unwrap();
         let BarMetrics::Flocking {
             distance_error_ratio,
             order,
@@ -580,15 +599,76 @@ mod tests {
         assert_eq!(e.cells.len(), 4);
         assert!(e.cells.iter().all(|c| (c.weight - 0.25).abs() < 1e-12));
         // on a grid point: that cell alone; beyond the grid: the nearest cells
-        let on = expected(&a, &[("floc_3_fixed", 1.0)], &[1.0, 6.0], &[1.0, 0.0, 0.4, 2.0]).unwrap();
+        let on = expected(
+            &a,
+            &[("floc_3_fixed", 1.0)],
+            &[1.0, 6.0],
+            &[1.0, 0.0, 0.4, 2.0],
+        )
+        .unwrap();
         assert_eq!(on.cells.len(), 1);
         assert!(!on.misses_bar);
-        let beyond = expected(&a, &[("floc_3_fixed", 1.0)], &[1.0, 6.0], &[1.0, 0.0, 0.9, 3.5]).unwrap();
+        let beyond = expected(
+            &a,
+            &[("floc_3_fixed", 1.0)],
+            &[1.0, 6.0],
+            &[1.0, 0.0, 0.9, 3.5],
+        )
+        .unwrap();
         assert_eq!(beyond.cells[0].task, vec![1.0, 0.0, 0.8, 3.0]);
-        assert!(beyond.misses_bar);
+        assert!(beyond.misses_bar && beyond.extrapolated && !on.extrapolated);
         // another arena or skill: nothing to expect
-        assert!(expected(&a, &[("floc_3_fixed", 1.0)], &[0.0, 6.0], &[1.0, 0.0, 0.4, 2.0]).is_none());
-        assert!(expected(&a, &[("floc_4_fixed", 1.0)], &[1.0, 6.0], &[1.0, 0.0, 0.4, 2.0]).is_none());
+        assert!(expected(
+            &a,
+            &[("floc_3_fixed", 1.0)],
+            &[0.0, 6.0],
+            &[1.0, 0.0, 0.4, 2.0]
+        )
+        .is_none());
+        assert!(expected(
+            &a,
+            &[("floc_4_fixed", 1.0)],
+            &[1.0, 6.0],
+            &[1.0, 0.0, 0.4, 2.0]
+        )
+        .is_none());
+    }
+
+    #[test]
+    fn the_outcome_layer_keeps_answers_expected_to_pass_and_refines_the_others() {
+        let mut a = atlas();
+        let mut other = a.entries[0].clone();
+        other.members[0].skill = "floc_4_fixed".into();
+        // floc_4 passes where floc_3 fails: at d_ref 0.8
+        for c in &mut other.cells {
+            c.metrics = BarMetrics::Flocking {
+                distance_error_ratio: 1.0 - c.task[2],
+                order: 0.9,
+            };
+        }
+        a.entries.push(other);
+        let env = [1.0, 6.0];
+        let both = ["floc_3_fixed", "floc_4_fixed"];
+        let at = |d_ref: f64| [1.0, 0.0, d_ref, 2.0];
+        let r = revise(&a, false, &[("floc_3_fixed", 1.0)], &both, &env, &at(0.4));
+        assert_eq!((r.refine, r.members[0].0.as_str()), (false, "floc_3_fixed"));
+        let r = revise(&a, false, &[("floc_3_fixed", 1.0)], &both, &env, &at(0.8));
+        assert_eq!((r.refine, r.members[0].0.as_str()), (false, "floc_4_fixed"));
+        let r = revise(
+            &a,
+            false,
+            &[("floc_3_fixed", 1.0)],
+            &both[..1],
+            &env,
+            &at(0.8),
+        );
+        assert_eq!((r.refine, r.members[0].0.as_str()), (true, "floc_3_fixed"));
+        // a refine where a candidate is expected to pass: that candidate
+        let r = revise(&a, true, &[("floc_3_fixed", 1.0)], &both, &env, &at(0.8));
+        assert!(!r.refine && r.members[0].0 == "floc_4_fixed");
+        // beyond the measured cells the rule's answer stands
+        let r = revise(&a, true, &[("floc_3_fixed", 1.0)], &both, &env, &at(1.0));
+        assert!(r.refine && r.members[0].0 == "floc_3_fixed");
     }
 
     #[test]

@@ -92,7 +92,11 @@ pub fn blend(members: &[(&Policy, f64)], obs: &[f32]) -> Result<Vec<f64>, MarlEr
 }
 
 fn cosine(a: &[f32], b: &[f32]) -> f64 {
-    let dot: f64 = a.iter().zip(b).map(|(x, y)| f64::from(*x) * f64::from(*y)).sum();
+    let dot: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| f64::from(*x) * f64::from(*y))
+        .sum();
     let norm = |v: &[f32]| v.iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
     let n = norm(a) * norm(b);
     if n > 1e-12 {
@@ -134,7 +138,8 @@ pub fn blend_with(
     for (r, out) in blended.chunks_mut(ad).enumerate() {
         let row = |k: usize| &actions[k][r * ad..(r + 1) * ad];
         let opposed = rule == BlendRule::Agreeing
-            && (0..members.len()).any(|k| k != heaviest && cosine(row(k), row(heaviest)) < AGREEMENT);
+            && (0..members.len())
+                .any(|k| k != heaviest && cosine(row(k), row(heaviest)) < AGREEMENT);
         if opposed {
             for (o, a) in out.iter_mut().zip(row(heaviest)) {
                 *o = f64::from(*a);
@@ -146,7 +151,12 @@ pub fn blend_with(
             for (o, a) in out.iter_mut().zip(row(k)) {
                 *o += weight * f64::from(*a);
             }
-            norm += weight * row(k).iter().map(|x| f64::from(*x).powi(2)).sum::<f64>().sqrt();
+            norm += weight
+                * row(k)
+                    .iter()
+                    .map(|x| f64::from(*x).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
         }
         if rule == BlendRule::NormPreserving {
             let have = out.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -260,7 +270,7 @@ mod tests {
         let (a, b) = (random_policy(1), random_policy(2));
         let obs: Vec<f32> = (0..4 * 28).map(|i| (i as f32 * 0.37).cos()).collect();
         let members = [(&a, 0.3), (&b, 0.7)];
-        let sum = blend(&members, &obs).unwrap();
+        let sum = blend_with(&members, &obs, BlendRule::Sum).unwrap();
         let kept = blend_with(&members, &obs, BlendRule::NormPreserving).unwrap();
         let (aa, ab) = (a.act(&obs).unwrap(), b.act(&obs).unwrap());
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -297,13 +307,20 @@ mod tests {
             let row = &got[2 * r..2 * r + 2];
             if cosine(ra, rb) < AGREEMENT {
                 opposed += 1;
-                assert_eq!(row, &[f64::from(rb[0]), f64::from(rb[1])], "row {r}: the heavier member");
+                assert_eq!(
+                    row,
+                    &[f64::from(rb[0]), f64::from(rb[1])],
+                    "row {r}: the heavier member"
+                );
             } else {
                 agreeing += 1;
                 assert_eq!(row, &sum[2 * r..2 * r + 2], "row {r}: the weighted sum");
             }
         }
-        assert!(agreeing > 0 && opposed > 0, "{agreeing} agreeing, {opposed} opposed rows");
+        assert!(
+            agreeing > 0 && opposed > 0,
+            "{agreeing} agreeing, {opposed} opposed rows"
+        );
     }
 
     #[test]
@@ -314,7 +331,11 @@ mod tests {
         controller(a.clone())(&obs, &mut actions);
         assert_eq!(actions, a.act(&obs).unwrap());
         let members = [(&a, 0.25), (&b, 0.75)];
-        for rule in [BlendRule::Agreeing, BlendRule::Sum, BlendRule::NormPreserving] {
+        for rule in [
+            BlendRule::Agreeing,
+            BlendRule::Sum,
+            BlendRule::NormPreserving,
+        ] {
             let want: Vec<f32> = blend_with(&members, &obs, rule)
                 .unwrap()
                 .into_iter()

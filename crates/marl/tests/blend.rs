@@ -12,7 +12,8 @@ use skillgraph_marl::policy::Policy;
 use skillgraph_sim::{Boundary, Family};
 
 fn skill(name: &str) -> Policy {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../skills/{name}.safetensors"));
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../skills/{name}.safetensors"));
     Policy::from_safetensors(&std::fs::read(path).unwrap()).unwrap()
 }
 
@@ -43,7 +44,10 @@ fn the_stage3_blend_does_at_least_as_well_as_its_better_member() {
     let members = [at(&[(&a, 1.0)]), at(&[(&b, 1.0)])];
     let better = members
         .iter()
-        .max_by(|x, y| x.score(Boundary::Fixed).total_cmp(&y.score(Boundary::Fixed)))
+        .max_by(|x, y| {
+            x.score(Boundary::Fixed)
+                .total_cmp(&y.score(Boundary::Fixed))
+        })
         .copied()
         .unwrap();
     let blend = at(&[(&b, 0.502), (&a, 0.498)]);

@@ -24,19 +24,37 @@ pub struct Panel {
     pub tiles: Vec<Tile>,
 }
 
-/// The colour of label `i` of `n`: the palette first, then the palette lightened; a label
-/// named `refine` is grey.
+/// Kelly's colours of maximum contrast (white and grey left out): a map tells up to 20 labels
+/// apart, more than the line charts' palette holds.
+const COLORS: [RGBColor; 20] = [
+    RGBColor(0, 103, 165),
+    RGBColor(243, 132, 0),
+    RGBColor(0, 136, 86),
+    RGBColor(190, 0, 50),
+    RGBColor(135, 86, 146),
+    RGBColor(243, 195, 0),
+    RGBColor(161, 202, 241),
+    RGBColor(194, 178, 128),
+    RGBColor(230, 143, 172),
+    RGBColor(249, 147, 121),
+    RGBColor(96, 78, 151),
+    RGBColor(246, 166, 0),
+    RGBColor(179, 68, 108),
+    RGBColor(220, 211, 0),
+    RGBColor(136, 45, 23),
+    RGBColor(141, 182, 0),
+    RGBColor(101, 69, 34),
+    RGBColor(226, 88, 34),
+    RGBColor(43, 61, 38),
+    RGBColor(34, 34, 34),
+];
+
+/// The colour of label `i`: [`COLORS`] in turn; a label named `refine` is light grey.
 fn label_color(i: usize, name: &str) -> RGBColor {
     if name == "refine" {
-        return style::GREY;
-    }
-    let base = style::color(i % (style::PALETTE.len()));
-    let round = i / style::PALETTE.len();
-    let lighten = |c: u8| (f64::from(c) + (255.0 - f64::from(c)) * 0.45 * round as f64).min(235.0) as u8;
-    if round == 0 {
-        base
+        RGBColor(205, 205, 205)
     } else {
-        RGBColor(lighten(base.0), lighten(base.1), lighten(base.2))
+        COLORS[i % COLORS.len()]
     }
 }
 

@@ -10,8 +10,7 @@ use crate::marl::atlas::{atlas_episodes, ATLAS_FILE, ATLAS_SEEDS};
 use crate::sim::Family;
 
 pub fn atlas(args: LibraryAtlasArgs) -> anyhow::Result<()> {
-    let library =
-        Library::load(&args.dir).map_err(|e| InputError::new(format!("--dir: {e}")))?;
+    let library = Library::load(&args.dir).map_err(|e| InputError::new(format!("--dir: {e}")))?;
     let out = args.out.unwrap_or_else(|| args.dir.join(ATLAS_FILE));
     let atlas = crate::lab::atlas::build(&library, &args.dir)?;
     atlas
@@ -50,7 +49,10 @@ pub fn atlas(args: LibraryAtlasArgs) -> anyhow::Result<()> {
     }
     let bytes = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
     println!("atlas_wall_s {:.1} s", atlas.wall_s);
-    println!("atlas_cells {} cells", atlas.entries.iter().map(|e| e.cells.len()).sum::<usize>());
+    println!(
+        "atlas_cells {} cells",
+        atlas.entries.iter().map(|e| e.cells.len()).sum::<usize>()
+    );
     println!("wrote {} ({} KB)", out.display(), bytes / 1024);
     Ok(())
 }

@@ -39,7 +39,11 @@ mod tests {
         assert_eq!(inside[4], 1.0);
         // d_ref 0.6 lies 0.15 past floc_3's box: δ_task = 1·(0.15 / 0.5) / 4
         let between = s.designed_scores(&[1.0, 6.0], 0, &[1.0, 0.0, 0.6, 3.0]);
-        assert!((f64::from(between[4]) - (1.0 - 0.075)).abs() < 1e-6, "{}", between[4]);
+        assert!(
+            (f64::from(between[4]) - (1.0 - 0.075)).abs() < 1e-6,
+            "{}",
+            between[4]
+        );
         // the other arena: δ_env = 0.95
         assert!(f64::from(inside[5]) < 0.06);
     }

@@ -98,7 +98,12 @@ fn in_arena(skill: &SkillSpec, env: &[f64]) -> bool {
 /// The nearest-class lookup: among the skills of `family` whose environment class holds the
 /// query's arena, the one whose task class box is nearest to `task` in class-width units
 /// (Euclidean over the features; ties: the first skill).
-pub fn nearest_class(skills: &[SkillSpec], family: usize, env: &[f64], task: &[f64]) -> Option<usize> {
+pub fn nearest_class(
+    skills: &[SkillSpec],
+    family: usize,
+    env: &[f64],
+    task: &[f64],
+) -> Option<usize> {
     (0..skills.len())
         .filter(|&j| skills[j].family == family && in_arena(&skills[j], env))
         .min_by(|&a, &b| {
@@ -159,13 +164,31 @@ impl<'a> Deciders<'a> {
     }
 
     /// The graph's answer revised by the atlas ([`revise`]).
-    fn revised(&self, atlas: &Atlas, graph: &Answer, family: usize, env: &[f64], task: &[f64]) -> Answer {
-        let members: Vec<(&str, f64)> = graph.members.iter().map(|(s, w)| (s.as_str(), *w)).collect();
+    fn revised(
+        &self,
+        atlas: &Atlas,
+        graph: &Answer,
+        family: usize,
+        env: &[f64],
+        task: &[f64],
+    ) -> Answer {
+        let members: Vec<(&str, f64)> = graph
+            .members
+            .iter()
+            .map(|(s, w)| (s.as_str(), *w))
+            .collect();
         let candidates: Vec<&str> = arena_skills(&self.skills, family, env)
             .into_iter()
             .map(|j| self.skills[j].name.as_str())
             .collect();
-        let r = revise(atlas, graph.kind == DecisionKind::Refine, &members, &candidates, env, task);
+        let r = revise(
+            atlas,
+            graph.kind == DecisionKind::Refine,
+            &members,
+            &candidates,
+            env,
+            task,
+        );
         let kind = if r.refine {
             DecisionKind::Refine
         } else if r.members == graph.members {
@@ -232,18 +255,37 @@ mod tests {
         let name = |j: Option<usize>| skills[j.unwrap()].name.clone();
         let fixed = [1.0, 6.0];
         // inside floc_3's box
-        assert_eq!(name(nearest_class(&skills, 0, &fixed, &[1.0, 0.0, 0.42, 3.1])), "floc_3_fixed");
+        assert_eq!(
+            name(nearest_class(&skills, 0, &fixed, &[1.0, 0.0, 0.42, 3.1])),
+            "floc_3_fixed"
+        );
         // d_ref 0.58: 1.3 widths (0.13 / 0.1) past floc_3, 1.7 before floc_4
-        assert_eq!(name(nearest_class(&skills, 0, &fixed, &[1.0, 0.0, 0.58, 3.0])), "floc_3_fixed");
-        assert_eq!(name(nearest_class(&skills, 0, &fixed, &[1.0, 0.0, 0.62, 3.0])), "floc_4_fixed");
+        assert_eq!(
+            name(nearest_class(&skills, 0, &fixed, &[1.0, 0.0, 0.58, 3.0])),
+            "floc_3_fixed"
+        );
+        assert_eq!(
+            name(nearest_class(&skills, 0, &fixed, &[1.0, 0.0, 0.62, 3.0])),
+            "floc_4_fixed"
+        );
         // r_perc 3.4 in floc_3's class even at d_ref 0.3, the periodic arena its own skills
         assert_eq!(
-            name(nearest_class(&skills, 0, &[0.0, 6.0], &[1.0, 0.0, 0.3, 3.4])),
+            name(nearest_class(
+                &skills,
+                0,
+                &[0.0, 6.0],
+                &[1.0, 0.0, 0.3, 3.4]
+            )),
             "floc_3_periodic"
         );
         // adversarial n_o 3.3: 1 width past adve_2's [2.9, 3.1], 3 before adve_3's
         assert_eq!(
-            name(nearest_class(&skills, 1, &fixed, &[1.0, 0.0, 1.0, 3.3, 0.3])),
+            name(nearest_class(
+                &skills,
+                1,
+                &fixed,
+                &[1.0, 0.0, 1.0, 3.3, 0.3]
+            )),
             "adve_2_fixed"
         );
     }

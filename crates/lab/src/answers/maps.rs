@@ -5,14 +5,14 @@
 use std::path::{Path, PathBuf};
 
 use skillgraph_graph::DecisionKind;
-use skillgraph_marl::atlas::{Atlas, FamilyGrid};
+use skillgraph_marl::atlas::{Atlas, Axis, FamilyGrid};
 use skillgraph_marl::bars::check_metrics;
 use skillgraph_plot::{map_chart, Panel, Tile};
 use skillgraph_sim::Boundary;
 
 use super::deciders::{Answer, Deciders};
 
-/// Raster of the answer panels: this many queries along each axis.
+/// Raster of the answer panels: this many queries along each continuous axis.
 pub const RASTER: usize = 48;
 
 /// Index of `label` in `labels`, added when new.
@@ -25,9 +25,17 @@ fn label_index(labels: &mut Vec<String>, label: String) -> usize {
 
 /// Tile edges of grid values: halfway to each neighbour, the ends at the values themselves.
 fn edges(values: &[f64], k: usize) -> (f64, f64) {
-    let lo = if k == 0 { values[0] } else { 0.5 * (values[k - 1] + values[k]) };
+    let lo = if k == 0 {
+        values[0]
+    } else {
+        0.5 * (values[k - 1] + values[k])
+    };
     let last = values.len() - 1;
-    let hi = if k == last { values[last] } else { 0.5 * (values[k] + values[k + 1]) };
+    let hi = if k == last {
+        values[last]
+    } else {
+        0.5 * (values[k] + values[k + 1])
+    };
     (lo, hi)
 }
 
@@ -59,7 +67,11 @@ fn outcome_panel(atlas: &Atlas, grid: &FamilyGrid, arena: f64, labels: &mut Vec<
                     } else {
                         DecisionKind::Blend
                     },
-                    members: e.members.iter().map(|m| (m.skill.clone(), m.weight)).collect(),
+                    members: e
+                        .members
+                        .iter()
+                        .map(|m| (m.skill.clone(), m.weight))
+                        .collect(),
                 }
                 .map_label(),
                 _ => "refine".to_string(),
@@ -77,6 +89,25 @@ fn outcome_panel(atlas: &Atlas, grid: &FamilyGrid, arena: f64, labels: &mut Vec<
     }
 }
 
+/// The query values along an axis with their tiles: [`RASTER`] even steps over the box, or the
+/// grid's values for a whole-number feature (the simulator rounds it, so a query between whole
+/// numbers asks for nothing a robot team can do).
+fn raster(axis: &Axis) -> Vec<(f64, (f64, f64))> {
+    if axis.whole {
+        return (0..axis.values.len())
+            .map(|k| (axis.values[k], edges(&axis.values, k)))
+            .collect();
+    }
+    let (lo, hi) = (axis.values[0], axis.values[axis.values.len() - 1]);
+    let step = (hi - lo) / RASTER as f64;
+    (0..RASTER)
+        .map(|i| {
+            let x0 = lo + i as f64 * step;
+            (x0 + 0.5 * step, (x0, x0 + step))
+        })
+        .collect()
+}
+
 /// An answer panel: `answer` at a raster of queries over the grid's box.
 fn answer_panel(
     title: &str,
@@ -86,20 +117,16 @@ fn answer_panel(
     answer: &dyn Fn(&[f64]) -> anyhow::Result<Answer>,
 ) -> anyhow::Result<Panel> {
     let (ax, ay) = (&grid.axes[0], &grid.axes[1]);
-    let span = |v: &[f64]| (v[0], v[v.len() - 1]);
-    let ((x0, x1), (y0, y1)) = (span(&ax.values), span(&ay.values));
-    let (dx, dy) = ((x1 - x0) / RASTER as f64, (y1 - y0) / RASTER as f64);
     let mut tiles = Vec::new();
-    for i in 0..RASTER {
-        for j in 0..RASTER {
-            let (x, y) = (x0 + (i as f64 + 0.5) * dx, y0 + (j as f64 + 0.5) * dy);
+    for &(x, x_edges) in &raster(ax) {
+        for &(y, y_edges) in &raster(ay) {
             let mut task = nominal.to_vec();
             task[ax.index] = x;
             task[ay.index] = y;
             let label = answer(&task)?.map_label();
             tiles.push(Tile {
-                x: (x0 + i as f64 * dx, x0 + (i + 1) as f64 * dx),
-                y: (y0 + j as f64 * dy, y0 + (j + 1) as f64 * dy),
+                x: x_edges,
+                y: y_edges,
                 label: label_index(labels, label),
             });
         }

@@ -161,7 +161,10 @@ fn judge_query(
     let eval = eval_config(options, family, i);
     let mut measured: HashMap<Vec<(String, u64)>, Option<BarMetrics>> = HashMap::new();
     let mut measure = |members: &[(String, f64)]| -> Option<BarMetrics> {
-        let key: Vec<(String, u64)> = members.iter().map(|(s, w)| (s.clone(), w.to_bits())).collect();
+        let key: Vec<(String, u64)> = members
+            .iter()
+            .map(|(s, w)| (s.clone(), w.to_bits()))
+            .collect();
         measured
             .entry(key)
             .or_insert_with(|| {
@@ -185,15 +188,16 @@ fn judge_query(
             passed: false,
         },
     };
-    let library: Vec<(String, Outcome)> = deciders::arena_skills(&deciders.skills, point.family, &point.env)
-        .into_iter()
-        .filter(|&j| policies.contains_key(&deciders.skills[j].name))
-        .map(|j| {
-            let skill = deciders.skills[j].name.clone();
-            let m = measure(&[(skill.clone(), 1.0)]);
-            (skill, outcome_of(&m))
-        })
-        .collect();
+    let library: Vec<(String, Outcome)> =
+        deciders::arena_skills(&deciders.skills, point.family, &point.env)
+            .into_iter()
+            .filter(|&j| policies.contains_key(&deciders.skills[j].name))
+            .map(|j| {
+                let skill = deciders.skills[j].name.clone();
+                let m = measure(&[(skill.clone(), 1.0)]);
+                (skill, outcome_of(&m))
+            })
+            .collect();
     let outcomes: Vec<Outcome> = library.iter().map(|(_, o)| *o).collect();
     let b = best(&outcomes).context("no library skill in the query's arena")?;
     let best_score = outcomes[b].score;
@@ -203,11 +207,18 @@ fn judge_query(
         .map(|answer| {
             let metrics = measure(&answer.members);
             let outcome = outcome_of(&metrics);
-            let members: Vec<(&str, f64)> = answer.members.iter().map(|(s, w)| (s.as_str(), *w)).collect();
+            let members: Vec<(&str, f64)> = answer
+                .members
+                .iter()
+                .map(|(s, w)| (s.as_str(), *w))
+                .collect();
             let score = if outcome.score.is_finite() {
                 outcome.score
             } else {
-                outcomes.iter().map(|o| o.score).fold(f64::INFINITY, f64::min)
+                outcomes
+                    .iter()
+                    .map(|o| o.score)
+                    .fold(f64::INFINITY, f64::min)
             };
             Judged {
                 regret: regret(best_score, score),
@@ -253,10 +264,16 @@ pub fn run(
         .collect::<anyhow::Result<_>>()?;
     std::fs::create_dir_all(&options.out)
         .with_context(|| format!("creating {}", options.out.display()))?;
-    let csv = options.out.join(format!("answers-seed{}.csv", options.seed));
+    let csv = options
+        .out
+        .join(format!("answers-seed{}.csv", options.seed));
     write_csv(library, &names, &reports, &csv)?;
     print_figures(library, &names, &reports, options, out)?;
-    writeln!(out, "answers_wall_s {:.1} s", started.elapsed().as_secs_f64())?;
+    writeln!(
+        out,
+        "answers_wall_s {:.1} s",
+        started.elapsed().as_secs_f64()
+    )?;
     writeln!(out, "wrote {}", csv.display())?;
     Ok(reports)
 }
@@ -291,9 +308,21 @@ fn print_figures(
     for (d, name) in names.iter().enumerate() {
         let judged: Vec<&Judged> = reports.iter().map(|r| &r.judged[d]).collect();
         let count = |f: &dyn Fn(&Judged) -> bool| judged.iter().filter(|j| f(j)).count() as f64;
-        writeln!(out, "{name}_right_fraction {:.4} fraction", count(&|j| j.right) / n)?;
-        writeln!(out, "{name}_refine_agreement {:.4} fraction", count(&|j| j.refine_agrees) / n)?;
-        for kind in [DecisionKind::Select, DecisionKind::Blend, DecisionKind::Refine] {
+        writeln!(
+            out,
+            "{name}_right_fraction {:.4} fraction",
+            count(&|j| j.right) / n
+        )?;
+        writeln!(
+            out,
+            "{name}_refine_agreement {:.4} fraction",
+            count(&|j| j.refine_agrees) / n
+        )?;
+        for kind in [
+            DecisionKind::Select,
+            DecisionKind::Blend,
+            DecisionKind::Refine,
+        ] {
             writeln!(
                 out,
                 "{name}_{} {} queries",
@@ -313,7 +342,11 @@ fn print_figures(
             };
             let mean = regrets.iter().sum::<f64>() / regrets.len().max(1) as f64;
             writeln!(out, "{name}_regret_mean_{family} {mean:.4} {unit}")?;
-            writeln!(out, "{name}_regret_p95_{family} {:.4} {unit}", quantile(&regrets, 0.95))?;
+            writeln!(
+                out,
+                "{name}_regret_p95_{family} {:.4} {unit}",
+                quantile(&regrets, 0.95)
+            )?;
         }
     }
     // Calibration of the atlas lookup: the graph's answers' expected figures vs the measured ones.
@@ -330,7 +363,11 @@ fn print_figures(
             .iter()
             .filter(|r| family_of(library, &r.point) == family)
             .count();
-        writeln!(out, "calibration_{family}_answers_with_expectation {} of {total} queries", pairs.len())?;
+        writeln!(
+            out,
+            "calibration_{family}_answers_with_expectation {} of {total} queries",
+            pairs.len()
+        )?;
         for (k, metric) in metric_names(family).iter().enumerate() {
             let mae = pairs.iter().map(|(e, m)| (e[k] - m[k]).abs()).sum::<f64>()
                 / pairs.len().max(1) as f64;
@@ -405,7 +442,10 @@ fn write_csv(
                 j.regret,
                 j.right,
                 j.refine_agrees,
-                expected.map_or(String::new(), |e| format!("{:.4}", e.metrics.score(boundary))),
+                expected.map_or(String::new(), |e| format!(
+                    "{:.4}",
+                    e.metrics.score(boundary)
+                )),
                 expected.map_or(String::new(), |e| e.misses_bar.to_string())
             ));
         }
@@ -434,23 +474,33 @@ mod tests {
         let a = eval_config(&options, Family::Flocking, 7);
         let b = eval_config(&options, Family::Flocking, 8);
         assert_eq!(a.first_seed + a.episodes as u64, b.first_seed);
-        let next_seed = Options { seed: 3, ..options.clone() };
-        assert!(eval_config(&next_seed, Family::Flocking, 0).first_seed > eval_config(&options, Family::Flocking, 99_999).first_seed);
+        let next_seed = Options {
+            seed: 3,
+            ..options.clone()
+        };
+        assert!(
+            eval_config(&next_seed, Family::Flocking, 0).first_seed
+                > eval_config(&options, Family::Flocking, 99_999).first_seed
+        );
     }
 
     #[test]
     fn queries_cover_both_families_and_arenas_inside_the_boxes() {
-        let lib = Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../skills")).unwrap();
+        let lib =
+            Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../skills")).unwrap();
         let points = draw_queries(&lib, 200, 1).unwrap();
         assert_eq!(points, draw_queries(&lib, 200, 1).unwrap(), "seeded");
         for family in 0..2 {
             for arena in [0.0, 1.0] {
-                assert!(points.iter().any(|p| p.family == family && p.env[0] == arena));
+                assert!(points
+                    .iter()
+                    .any(|p| p.family == family && p.env[0] == arena));
             }
         }
         for p in points.iter().filter(|p| p.family == 0) {
             assert!((0.35..=0.85).contains(&p.task[2]) && (1.5..=5.5).contains(&p.task[3]));
-            assert_eq!(&p.task[..2], &[1.0, 0.0]);
+            // v_max, v_min at the library's nominal values (the class midpoints it trains at)
+            assert!((p.task[0] - 1.0).abs() < 1e-9 && (0.0..=0.05).contains(&p.task[1]));
         }
         for p in points.iter().filter(|p| p.family == 1) {
             assert!([2.0, 3.0, 4.0, 5.0].contains(&p.task[3]));
