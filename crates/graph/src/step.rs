@@ -1,12 +1,13 @@
 //! The training step by hand (docs/model.md#loss-and-training): encoder forward and backward with the shared matrix
 //! products, the TransH score of every row and its gradient, the loss terms — on flat parameter
 //! and gradient buffers that are reused from step to step, so a step allocates nothing
-//! large. The env and task encoders run on two threads. `tests/gradients.rs` checks every gradient
+//! large. The encoders' passes are the shared `skillgraph_nn::backprop`; the env and task
+//! encoders run on two threads. `tests/gradients.rs` checks every gradient
 //! against candle's autograd on the same loss.
 
 use std::ops::Range;
 
-use skillgraph_nn::{matmul, Strides};
+use skillgraph_nn::backprop::{self, Gradients, LayerRef, Stack, Tape};
 
 use crate::encoder::{Activation, Dense};
 use crate::loss::{LossSpec, Losses, RIVAL_MARGIN, SELECT_TARGET};
@@ -154,111 +155,52 @@ impl Params {
     }
 }
 
-/// One encoder's activations of a step (`outs[0]` is the input), kept for the backward pass.
-#[derive(Default)]
-struct EncoderCache {
-    outs: Vec<Vec<f32>>,
-    rows: usize,
-    grad: Vec<f32>,
-    grad_next: Vec<f32>,
+/// One encoder's layers read in place from the flat buffer, tanh after the last
+/// (docs/model.md#encoders).
+struct Encoder<'a> {
+    data: &'a [f32],
+    at: &'a [LayerAt],
+    hidden: Activation,
 }
 
-fn forward(
-    data: &[f32],
-    layers: &[LayerAt],
-    hidden: Activation,
-    x: &[f32],
-    rows: usize,
-    cache: &mut EncoderCache,
-) {
-    assert_eq!(x.len(), rows * layers[0].in_dim, "encoder input length");
-    cache.rows = rows;
-    cache.outs.resize_with(layers.len() + 1, Vec::new);
-    cache.outs[0].clear();
-    cache.outs[0].extend_from_slice(x);
-    let last = layers.len() - 1;
-    for (li, l) in layers.iter().enumerate() {
-        let (done, rest) = cache.outs.split_at_mut(li + 1);
-        let (h, y) = (&done[li], &mut rest[0]);
-        y.clear();
-        let bias = &data[l.b..l.b + l.out_dim];
-        for _ in 0..rows {
-            y.extend_from_slice(bias);
+impl Stack for Encoder<'_> {
+    fn depth(&self) -> usize {
+        self.at.len()
+    }
+
+    fn layer(&self, i: usize) -> LayerRef<'_> {
+        let l = self.at[i];
+        LayerRef {
+            in_dim: l.in_dim,
+            out_dim: l.out_dim,
+            weight: &self.data[l.w..l.w + l.in_dim * l.out_dim],
+            bias: &self.data[l.b..l.b + l.out_dim],
         }
-        let w = &data[l.w..l.w + l.in_dim * l.out_dim];
-        // Z = H · Wᵀ + b: Wᵀ(i, o) = W[o·in + i]
-        matmul(
-            (rows, l.in_dim, l.out_dim),
-            h,
-            Strides::row_major(l.in_dim),
-            w,
-            Strides::transposed(l.in_dim),
-            y,
-            Strides::row_major(l.out_dim),
-            true,
-        );
-        let a = if li == last { Activation::Tanh } else { hidden };
-        a.apply_slice(y);
+    }
+
+    fn hidden(&self) -> Activation {
+        self.hidden
+    }
+
+    fn output(&self) -> Activation {
+        Activation::Tanh
     }
 }
 
-/// Backpropagates `grad_out` (`rows × out`) through the encoder into `grads` (the encoder's own
-/// slice of the flat gradient, starting at parameter offset `base`).
-fn backward(
-    data: &[f32],
-    layers: &[LayerAt],
-    hidden: Activation,
+/// One encoder's slice of the flat gradient, which starts at parameter offset `base`.
+struct EncoderGrads<'a> {
+    grads: &'a mut [f32],
+    at: &'a [LayerAt],
     base: usize,
-    grads: &mut [f32],
-    cache: &mut EncoderCache,
-) {
-    let rows = cache.rows;
-    let last = layers.len() - 1;
-    for li in (0..layers.len()).rev() {
-        let l = layers[li];
-        let a = if li == last { Activation::Tanh } else { hidden };
-        let y = &cache.outs[li + 1];
-        // dZ = dY ⊙ act'(Y), in place in `grad`
-        for (g, &yv) in cache.grad.iter_mut().zip(y) {
-            *g *= a.grad_from_output(yv);
-        }
-        let x = &cache.outs[li];
-        let (w_at, b_at) = (l.w - base, l.b - base);
-        // dW = dZᵀ · X (out × in)
-        matmul(
-            (l.out_dim, rows, l.in_dim),
-            &cache.grad,
-            Strides::transposed(l.out_dim),
-            x,
-            Strides::row_major(l.in_dim),
-            &mut grads[w_at..w_at + l.out_dim * l.in_dim],
-            Strides::row_major(l.in_dim),
-            false,
-        );
-        let gb = &mut grads[b_at..b_at + l.out_dim];
-        gb.iter_mut().for_each(|v| *v = 0.0);
-        for row in cache.grad.chunks_exact(l.out_dim) {
-            for (b, g) in gb.iter_mut().zip(row) {
-                *b += g;
-            }
-        }
-        if li > 0 {
-            // dX = dZ · W (rows × in)
-            let w = &data[l.w..l.w + l.in_dim * l.out_dim];
-            cache.grad_next.clear();
-            cache.grad_next.resize(rows * l.in_dim, 0.0);
-            matmul(
-                (rows, l.out_dim, l.in_dim),
-                &cache.grad,
-                Strides::row_major(l.out_dim),
-                w,
-                Strides::row_major(l.in_dim),
-                &mut cache.grad_next,
-                Strides::row_major(l.in_dim),
-                false,
-            );
-            std::mem::swap(&mut cache.grad, &mut cache.grad_next);
-        }
+}
+
+impl Gradients for EncoderGrads<'_> {
+    fn layer(&mut self, i: usize, in_dim: usize, out_dim: usize) -> (&mut [f32], &mut [f32]) {
+        let l = self.at[i];
+        assert!(l.in_dim == in_dim && l.out_dim == out_dim && l.b == l.w + in_dim * out_dim);
+        let (w, b) =
+            self.grads[l.w - self.base..l.b - self.base + out_dim].split_at_mut(in_dim * out_dim);
+        (w, b)
     }
 }
 
@@ -338,8 +280,8 @@ fn row_backward(
 /// Buffers reused from step to step.
 #[derive(Default)]
 pub struct Workspace {
-    env: EncoderCache,
-    task: EncoderCache,
+    env: Tape,
+    task: Tape,
     /// Per row: score, distance, ŵ·u, ‖w‖.
     s: Vec<f32>,
     dist: Vec<f32>,
@@ -369,15 +311,25 @@ pub fn loss_and_grad(
     let e_rows = b.env_inputs.len() / env_dim;
     let t_rows = b.task_inputs.len() / task_dim;
     let act = p.activation;
+    let env_net = Encoder {
+        data: &p.data,
+        at: &p.env,
+        hidden: act,
+    };
+    let task_net = Encoder {
+        data: &p.data,
+        at: &p.task,
+        hidden: act,
+    };
     {
         let (env, task) = (&mut ws.env, &mut ws.task);
         rayon::join(
-            || forward(&p.data, &p.env, act, &b.env_inputs, e_rows, env),
-            || forward(&p.data, &p.task, act, &b.task_inputs, t_rows, task),
+            || backprop::forward(&env_net, &b.env_inputs, e_rows, env),
+            || backprop::forward(&task_net, &b.task_inputs, t_rows, task),
         );
     }
-    let env_enc = ws.env.outs.last().expect("encoder output");
-    let task_enc = ws.task.outs.last().expect("encoder output");
+    let env_enc = ws.env.output();
+    let task_enc = ws.task.output();
     let skills = &p.data[p.skills..p.skills + n * dim];
     let w_all = &p.data[p.w..p.w + 2 * n * dim];
     let d_all = &p.data[p.d..p.d + 2 * n * dim];
@@ -602,18 +554,23 @@ pub fn loss_and_grad(
 
     // Skills' gradient, then both encoders' backward passes on two threads.
     g_skills_t.copy_from_slice(&ws.g_ent[(e_rows + t_rows) * dim..]);
-    ws.env.grad.clear();
-    ws.env.grad.extend_from_slice(&ws.g_ent[..e_rows * dim]);
-    ws.task.grad.clear();
-    ws.task
-        .grad
-        .extend_from_slice(&ws.g_ent[e_rows * dim..(e_rows + t_rows) * dim]);
     if spec.encoder_grads {
         let (g_env, g_task) = enc_grads.split_at_mut(p.task_start);
+        let mut g_env = EncoderGrads {
+            grads: g_env,
+            at: &p.env,
+            base: 0,
+        };
+        let mut g_task = EncoderGrads {
+            grads: g_task,
+            at: &p.task,
+            base: p.task_start,
+        };
+        let (d_env, d_task) = ws.g_ent[..(e_rows + t_rows) * dim].split_at(e_rows * dim);
         let (env, task) = (&mut ws.env, &mut ws.task);
         rayon::join(
-            || backward(&p.data, &p.env, act, 0, g_env, env),
-            || backward(&p.data, &p.task, act, p.task_start, g_task, task),
+            || backprop::backward(&env_net, env, d_env, Some(&mut g_env), None),
+            || backprop::backward(&task_net, task, d_task, Some(&mut g_task), None),
         );
     }
     let total = spec.ranking as f64 * ranking

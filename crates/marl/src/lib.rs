@@ -1,7 +1,6 @@
 //! local-MADDPG (docs/training.md): actor and local critic per homogeneous group, replay
 //! buffer, training, evaluation and fine-tuning of swarm skills.
 
-pub mod backprop;
 pub mod bars;
 pub mod buffer;
 pub mod curve;

@@ -4,9 +4,9 @@
 use candle_core::Tensor;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use skillgraph_nn::backprop::{self, Tape};
 use skillgraph_nn::optim::{clip_grad_norm, Adam};
 
-use crate::backprop::{self, Tape};
 use crate::buffer::Batch;
 use crate::mlp::{Mlp, MlpSpec, NetShape, OutputActivation, Workspace};
 use crate::network::{matrix, scalar, with_ones, Network};
@@ -55,7 +55,7 @@ pub struct MaddpgConfig {
 }
 
 /// The gradient computation of an update: candle autograd or the hand-written backward pass of
-/// [`crate::backprop`] on gemm. Measured side by side by `skillgraph bench marl`.
+/// [`skillgraph_nn::backprop`] on gemm. Measured side by side by `skillgraph bench marl`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum GradientEngine {
@@ -168,7 +168,8 @@ pub struct LocalMaddpg {
     next_q: Vec<f32>,
     tape_actor: Tape,
     tape_critic: Tape,
-    grads: Vec<Vec<f32>>,
+    actor_grads: Vec<Vec<f32>>,
+    critic_grads: Vec<Vec<f32>>,
     d_out: Vec<f32>,
     d_in: Vec<f32>,
 }
@@ -177,6 +178,8 @@ impl LocalMaddpg {
     pub fn new(config: MaddpgConfig, state: LearnerState) -> Result<Self, MarlError> {
         let actor_net = Network::from_mlp(&state.actor)?;
         let critic_net = Network::from_mlp(&state.critic)?;
+        let grads = |net: &Mlp| vec![Vec::new(); 2 * net.layers().len()];
+        let (actor_grads, critic_grads) = (grads(&state.actor), grads(&state.critic));
         Ok(Self {
             config,
             state,
@@ -188,7 +191,8 @@ impl LocalMaddpg {
             next_q: Vec::new(),
             tape_actor: Tape::default(),
             tape_critic: Tape::default(),
-            grads: Vec::new(),
+            actor_grads,
+            critic_grads,
             d_out: Vec::new(),
             d_in: Vec::new(),
         })
@@ -287,7 +291,8 @@ impl LocalMaddpg {
         let y = self.td_targets(batch);
         let (n, od, ad) = (batch.size, self.obs_dim(), self.act_dim());
         interleave(&batch.obs, od, &batch.act, ad, &mut self.obs_act);
-        let q = backprop::forward(&self.state.critic, &self.obs_act, n, &mut self.tape_critic);
+        let critic = self.state.critic.network();
+        let q = backprop::forward(critic, &self.obs_act, n, &mut self.tape_critic);
         let scale = 2.0 / n as f32;
         self.d_out.clear();
         let mut loss = 0.0f32;
@@ -296,16 +301,16 @@ impl LocalMaddpg {
             self.d_out.push(scale * (q - y));
         }
         backprop::backward(
-            &self.state.critic,
+            critic,
             &mut self.tape_critic,
             &self.d_out,
-            Some(&mut self.grads),
+            Some(self.critic_grads.as_mut_slice()),
             None,
         );
         descend(
             &mut self.state.critic_opt,
             &mut self.state.critic,
-            &mut self.grads,
+            &mut self.critic_grads,
             self.config.max_grad_norm,
         );
         loss / n as f32
@@ -313,14 +318,15 @@ impl LocalMaddpg {
 
     fn actor_step_manual(&mut self, batch: &Batch) -> f32 {
         let (n, od, ad) = (batch.size, self.obs_dim(), self.act_dim());
-        let mu = backprop::forward(&self.state.actor, &batch.obs, n, &mut self.tape_actor);
+        let (actor, critic) = (self.state.actor.network(), self.state.critic.network());
+        let mu = backprop::forward(actor, &batch.obs, n, &mut self.tape_actor);
         interleave(&batch.obs, od, mu, ad, &mut self.obs_act);
-        let q = backprop::forward(&self.state.critic, &self.obs_act, n, &mut self.tape_critic);
+        let q = backprop::forward(critic, &self.obs_act, n, &mut self.tape_critic);
         let loss = -q.iter().sum::<f32>() / n as f32;
         self.d_out.clear();
         self.d_out.resize(n, -1.0 / n as f32);
-        backprop::backward(
-            &self.state.critic,
+        backprop::backward::<[Vec<f32>]>(
+            critic,
             &mut self.tape_critic,
             &self.d_out,
             None,
@@ -332,16 +338,16 @@ impl LocalMaddpg {
             self.d_out.extend_from_slice(&row[od..]);
         }
         backprop::backward(
-            &self.state.actor,
+            actor,
             &mut self.tape_actor,
             &self.d_out,
-            Some(&mut self.grads),
+            Some(self.actor_grads.as_mut_slice()),
             None,
         );
         descend(
             &mut self.state.actor_opt,
             &mut self.state.actor,
-            &mut self.grads,
+            &mut self.actor_grads,
             self.config.max_grad_norm,
         );
         loss

@@ -92,6 +92,11 @@ impl Mlp {
         &self.spec
     }
 
+    /// The shared network these weights are (what the hand-written backward pass runs on).
+    pub fn network(&self) -> &NnMlp {
+        &self.net
+    }
+
     pub fn layers(&self) -> &[Dense] {
         self.net.layers()
     }
