@@ -1,6 +1,7 @@
 //! The one matrix product: `dst (+)= lhs · rhs` on f32 with explicit strides, on the `gemm` crate,
 //! every stride pattern checked against the slice lengths before the call so it is sound for any
-//! input.
+//! input. Products large enough to pay for it use every core of rayon's pool (`gemm` splits them
+//! only above its own threshold, so a single query's rows stay on one thread).
 
 /// Row and column stride of a matrix operand in its slice (row-major `r × c`: `{ row: c, col: 1 }`;
 /// the transpose of a row-major `c × r` matrix read in place: `{ row: 1, col: c }`).
@@ -92,7 +93,7 @@ pub fn matmul(
             false,
             false,
             false,
-            gemm::Parallelism::None,
+            gemm::Parallelism::Rayon(0),
         );
     }
 }
