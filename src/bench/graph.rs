@@ -6,11 +6,11 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 
+use super::peer::{self, Peer, PeerLine};
 use crate::graph::manifest::{ClassValue, SkillEntry, TaskClass};
 use crate::graph::train::{train, train_warm};
 use crate::graph::{DecisionConfig, GraphModel, Library, Query, TrainProtocol};
@@ -49,13 +49,6 @@ pub struct GraphBenchArgs {
     /// Python interpreter that runs the peer.
     #[arg(long, default_value = "bench/peer/.venv/bin/python")]
     pub peer_python: PathBuf,
-}
-
-/// A peer implementation of the training step and the single query.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Peer {
-    /// PyTorch on the CPU.
-    Torch,
 }
 
 /// The PyTorch peer, run with `python -c` so it does not depend on the working directory.
@@ -222,11 +215,8 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
     if let Some(n) = args.scale_child {
         return scale_child(&args.paths, n, args.scale_iterations);
     }
-    if args.peer.is_some() && !args.peer_python.is_file() {
-        anyhow::bail!(
-            "no Python interpreter at {}: run bench/peer/setup.sh (or pass --peer-python)",
-            args.peer_python.display()
-        );
+    if args.peer.is_some() {
+        peer::check_python(&args.peer_python)?;
     }
     let library = Library::load(&args.paths.library)?;
     let protocol = args.loss.map(TrainProtocol::with_loss).unwrap_or_default();
@@ -382,27 +372,13 @@ pub fn run(args: GraphBenchArgs) -> anyhow::Result<()> {
                 }
             }
         };
-        let peer = run_torch_peer(&args, &library, &protocol, &model, &own)?;
-        let step = peer_figure(&peer, "torch_graph_step_ms")?;
-        let query = peer_figure(&peer, "torch_query_us_p50")?;
+        let lines = run_torch_peer(&args, &library, &protocol, &model, &own)?;
+        let step = peer::figure(&lines, "torch_graph_step_ms")?;
+        let query = peer::figure(&lines, "torch_query_us_p50")?;
         println!("graph_step_ratio_vs_torch {:.2} x", step / own.step_ms);
         println!("query_ratio_vs_torch {:.2} x", query / query_p50_32);
     }
     Ok(())
-}
-
-/// A peer's figure: the name and value of one `name value unit` line.
-struct PeerLine {
-    name: String,
-    value: f64,
-}
-
-fn peer_figure(lines: &[PeerLine], name: &str) -> anyhow::Result<f64> {
-    lines
-        .iter()
-        .find(|l| l.name == name)
-        .map(|l| l.value)
-        .ok_or_else(|| anyhow::anyhow!("the torch peer printed no `{name}` line"))
 }
 
 /// Runs the torch peer on our shapes, prints its lines and returns them.
@@ -438,36 +414,11 @@ fn run_torch_peer(
         ("--queries", args.queries),
         ("--threads", threads),
     ];
-    let mut cmd = Command::new(&args.peer_python);
-    cmd.args(["-c", TORCH_PEER, "--hidden", &hidden.join(",")]);
+    let mut peer_args = vec!["--hidden".to_string(), hidden.join(",")];
     for (flag, value) in shapes {
-        cmd.arg(flag).arg(value.to_string());
+        peer_args.extend([flag.to_string(), value.to_string()]);
     }
-    let out = cmd
-        .stderr(std::process::Stdio::inherit())
-        .output()
-        .map_err(|e| anyhow::anyhow!("cannot run {}: {e}", args.peer_python.display()))?;
-    if !out.status.success() {
-        anyhow::bail!("the torch peer failed ({})", out.status);
-    }
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let mut lines = Vec::new();
-    for line in stdout.lines().filter(|l| !l.trim().is_empty()) {
-        let parts: Vec<&str> = line.split_whitespace().collect();
-        let value = match parts[..] {
-            [_, value, _] => value.parse::<f64>().ok(),
-            _ => None,
-        };
-        let value = value.ok_or_else(|| {
-            anyhow::anyhow!("the torch peer printed `{line}`, not `name value unit`")
-        })?;
-        println!("{}", parts.join(" "));
-        lines.push(PeerLine {
-            name: parts[0].to_string(),
-            value,
-        });
-    }
-    Ok(lines)
+    peer::run(&args.peer_python, TORCH_PEER, &peer_args)
 }
 
 /// The largest difference between a score of the half-precision inference encoders and of the

@@ -4,6 +4,7 @@ pub mod crash;
 pub mod graph;
 pub mod http;
 pub mod marl;
+pub mod peer;
 pub mod retrain;
 pub mod scale;
 pub mod sim;
