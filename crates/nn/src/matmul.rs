@@ -1,7 +1,12 @@
 //! The one matrix product: `dst (+)= lhs · rhs` on f32 with explicit strides, on the `gemm` crate,
 //! every stride pattern checked against the slice lengths before the call so it is sound for any
-//! input. Products large enough to pay for it use every core of rayon's pool (`gemm` splits them
-//! only above its own threshold, so a single query's rows stay on one thread).
+//! input. Products of at least [`PARALLEL_MIN`] multiply-adds use every core of rayon's pool.
+
+/// Multiply-adds from which a product is split across rayon's threads: the 256-wide layers of
+/// the reference's adversarial networks and the graph's encoders at a training batch (512 × 256
+/// × 256 is 2²⁵), not the 64-wide flocking layers (2²¹ at batch 512), whose product is too short
+/// to pay for waking the other thread, nor a single query's rows.
+pub const PARALLEL_MIN: usize = 1 << 24;
 
 /// Row and column stride of a matrix operand in its slice (row-major `r × c`: `{ row: c, col: 1 }`;
 /// the transpose of a row-major `c × r` matrix read in place: `{ row: 1, col: c }`).
@@ -71,6 +76,11 @@ pub fn matmul(
         rhs_s.reach(k, n).is_some_and(|r| r < rhs.len()),
         "matmul: rhs is too short for {k} × {n}"
     );
+    let parallelism = if m.saturating_mul(k).saturating_mul(n) >= PARALLEL_MIN {
+        gemm::Parallelism::Rayon(0)
+    } else {
+        gemm::Parallelism::None
+    };
     // SAFETY: the asserts above bound the largest offset each operand is read or written at by
     // its slice's length; the operands do not alias (one &mut, two & borrows).
     unsafe {
@@ -93,7 +103,7 @@ pub fn matmul(
             false,
             false,
             false,
-            gemm::Parallelism::Rayon(0),
+            parallelism,
         );
     }
 }
@@ -146,6 +156,32 @@ mod tests {
             false,
         );
         assert_eq!(ct, [4.0, 10.0, 5.0, 11.0]);
+    }
+
+    #[test]
+    fn a_product_split_across_threads_equals_the_sum_in_f64() {
+        // 256 × 256 × 256 = PARALLEL_MIN: the threaded path, Bᵀ read in place.
+        let n = 256;
+        assert!(n * n * n >= PARALLEL_MIN);
+        let a: Vec<f32> = (0..n * n).map(|i| ((i * 7) % 13) as f32 * 0.1 - 0.6).collect();
+        let b: Vec<f32> = (0..n * n).map(|i| ((i * 5) % 11) as f32 * 0.1 - 0.5).collect();
+        let mut c = vec![0.0f32; n * n];
+        matmul(
+            (n, n, n),
+            &a,
+            Strides::row_major(n),
+            &b,
+            Strides::transposed(n),
+            &mut c,
+            Strides::row_major(n),
+            false,
+        );
+        for (i, j) in [(0, 0), (3, 250), (128, 7), (255, 255), (200, 129)] {
+            let want: f64 = (0..n)
+                .map(|k| f64::from(a[i * n + k]) * f64::from(b[j * n + k]))
+                .sum();
+            assert!((f64::from(c[i * n + j]) - want).abs() < 1e-3, "({i}, {j})");
+        }
     }
 
     #[test]
