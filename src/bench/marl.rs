@@ -394,6 +394,17 @@ mod tests {
                 assert!(stdout.lines().any(|l| l == want), "no `{want}` in {stdout}");
             }
         }
+        let wrong = std::process::Command::new(&python)
+            .arg("-c")
+            .arg(TORCH_PEER)
+            .args(&args)
+            .args(["--expect", "torch_maddpg_actor_shapes_h256x3=256x9,256"])
+            .output()
+            .expect("python3 runs the peer");
+        assert!(
+            !wrong.status.success(),
+            "the peer accepted shapes that are not its own"
+        );
         assert_eq!(learners[1].2.size, 512, "the paper's minibatch");
         assert_eq!(
             learners[1].1.actor().layers().len(),
