@@ -163,8 +163,12 @@ mod tests {
         // 256 × 256 × 256 = PARALLEL_MIN: the threaded path, Bᵀ read in place.
         let n = 256;
         assert!(n * n * n >= PARALLEL_MIN);
-        let a: Vec<f32> = (0..n * n).map(|i| ((i * 7) % 13) as f32 * 0.1 - 0.6).collect();
-        let b: Vec<f32> = (0..n * n).map(|i| ((i * 5) % 11) as f32 * 0.1 - 0.5).collect();
+        let a: Vec<f32> = (0..n * n)
+            .map(|i| ((i * 7) % 13) as f32 * 0.1 - 0.6)
+            .collect();
+        let b: Vec<f32> = (0..n * n)
+            .map(|i| ((i * 5) % 11) as f32 * 0.1 - 0.5)
+            .collect();
         let mut c = vec![0.0f32; n * n];
         matmul(
             (n, n, n),
