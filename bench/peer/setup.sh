@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Creates bench/peer/.venv with the PyTorch peer's requirements:
-#   bench/peer/setup.sh            (then: skillgraph bench graph --peer torch)
+#   bench/peer/setup.sh            (then: skillgraph bench graph --peer torch, bench marl --peer torch)
 # PYTHON picks the interpreter (default python3). Needs about 8 GB of free disk: PyPI's Linux
 # torch wheel brings the NVIDIA CUDA packages with it.
 set -euo pipefail
