@@ -2,7 +2,6 @@
 //! buffer, training, evaluation and fine-tuning of swarm skills.
 
 pub mod atlas;
-pub mod backprop;
 pub mod bars;
 pub mod buffer;
 pub mod curve;
