@@ -14,6 +14,7 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use skillgraph_nn::optim::{clip_grad_norm, Adam};
 
+use super::buffer::Buffer;
 use super::math::{clipped_surrogate, huber, normalise_advantages, ValueNorm};
 use super::nets::orthogonal_mlp;
 use super::MappoConfig;
@@ -93,6 +94,10 @@ pub struct UpdateStats {
     pub policy_loss: f64,
     pub value_loss: f64,
     pub entropy: f64,
+    /// Approximate KL divergence of the new policy from the old, mean of (ρ − 1) − ln ρ over the
+    /// rows before each step.
+    #[serde(default)]
+    pub approx_kl: f64,
     /// Share of rows whose ratio left [1 − ε, 1 + ε].
     pub clip_fraction: f64,
     pub actor_grad_norm: f64,
@@ -274,9 +279,57 @@ impl Mappo {
         batch: &PpoBatch,
         rng: &mut ChaCha8Rng,
     ) -> Result<UpdateStats, MarlError> {
+        if batch.rows == 0 {
+            return Ok(UpdateStats::default());
+        }
+        let mut stats = UpdateStats::default();
+        self.steps_on(batch, self.config.ppo_epochs, &mut stats, rng)?;
+        Ok(self.finish(stats))
+    }
+
+    /// One update from an experience buffer (docs/hrl.md): `ppo_epochs` fresh batches of
+    /// `batch_size` rows, each drawn without replacement from every stored row and taken in one
+    /// actor and one critic step, with its advantages normalised over the batch and the value
+    /// normaliser updated with its returns.
+    pub fn update_from(
+        &mut self,
+        buffer: &Buffer,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<UpdateStats, MarlError> {
+        let mut stats = UpdateStats::default();
+        for _ in 0..self.config.ppo_epochs {
+            let batch = buffer.gather(&buffer.draw(self.config.batch_size, rng));
+            self.steps_on(&batch, 1, &mut stats, rng)?;
+        }
+        Ok(self.finish(stats))
+    }
+
+    /// Means of the summed `stats`; counts the update.
+    fn finish(&mut self, mut stats: UpdateStats) -> UpdateStats {
+        let k = stats.steps.max(1) as f64;
+        stats.policy_loss /= k;
+        stats.value_loss /= k;
+        stats.entropy /= k;
+        stats.approx_kl /= k;
+        stats.clip_fraction /= k;
+        stats.actor_grad_norm /= k;
+        stats.critic_grad_norm /= k;
+        self.updates += 1;
+        stats
+    }
+
+    /// Value-normaliser update and advantage normalisation over `batch`, then `epochs` ×
+    /// `minibatches` actor and critic steps on rows drawn without replacement, summed into `stats`.
+    fn steps_on(
+        &mut self,
+        batch: &PpoBatch,
+        epochs: usize,
+        stats: &mut UpdateStats,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(), MarlError> {
         let n = batch.rows;
         if n == 0 {
-            return Ok(UpdateStats::default());
+            return Ok(());
         }
         let (od, sd, ac) = (self.obs_dim(), self.share_dim(), self.head.action_cols());
         assert_eq!(batch.obs.len(), n * od, "obs is rows × obs_dim");
@@ -311,10 +364,9 @@ impl Mappo {
             (1, self.log_std.len().max(1)),
             &Device::Cpu,
         )?;
-        let mut stats = UpdateStats::default();
         let mut order: Vec<usize> = (0..n).collect();
         let chunk = n.div_ceil(self.config.minibatches);
-        for _ in 0..self.config.ppo_epochs {
+        for _ in 0..epochs {
             order.shuffle(rng);
             for part in order.chunks(chunk) {
                 let idx = &part[..part.len().min(self.config.batch_size)];
@@ -368,6 +420,11 @@ impl Mappo {
                     )?)?;
                 }
                 let ratio = (&logp.detach() - &logp_old)?.exp()?.to_vec1::<f32>()?;
+                stats.approx_kl += ratio
+                    .iter()
+                    .map(|&r| f64::from(r - 1.0 - r.ln()))
+                    .sum::<f64>()
+                    / m as f64;
                 stats.clip_fraction += ratio
                     .iter()
                     .filter(|r| (**r - 1.0).abs() > self.config.clip as f32)
@@ -390,15 +447,7 @@ impl Mappo {
                 stats.steps += 1;
             }
         }
-        let k = stats.steps.max(1) as f64;
-        stats.policy_loss /= k;
-        stats.value_loss /= k;
-        stats.entropy /= k;
-        stats.clip_fraction /= k;
-        stats.actor_grad_norm /= k;
-        stats.critic_grad_norm /= k;
-        self.updates += 1;
-        Ok(stats)
+        Ok(())
     }
 
     /// Differentiable log π(a | o) per row and the mean entropy, from the actor's outputs.

@@ -8,10 +8,12 @@
 //! - [`nets`]: orthogonal initialisation (Adam with MAPPO's ε and norm clipping are
 //!   `skillgraph_nn::optim`'s);
 //! - [`learner`]: the networks, acting, the PPO update and checkpoints;
+//! - [`buffer`]: an experience buffer across episodes and its draws (the high level's regime);
 //! - [`train`]: low-level skill training on the simulator (`skill train --algo mappo`).
 //!
 //! The high-level policy of the HRL-MAPPO baseline lives in [`crate::hrl`].
 
+pub mod buffer;
 pub mod learner;
 pub mod math;
 pub mod nets;
@@ -41,7 +43,8 @@ pub struct MappoConfig {
     pub gamma: f64,
     /// GAE λ (docs/training.md#local-maddpg "gae gamm" 0.95).
     pub gae_lambda: f64,
-    /// PPO epochs per update (docs/training.md#local-maddpg: 20).
+    /// PPO epochs per update (docs/training.md#local-maddpg: 20); from a buffer, the fresh batches
+    /// drawn per update.
     pub ppo_epochs: usize,
     /// Minibatches per epoch (docs/training.md#mappo: 1).
     pub minibatches: usize,
