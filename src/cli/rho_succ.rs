@@ -11,6 +11,7 @@ use crate::lab::rho_succ::{
     self, load_policies, stage_skills, with_low_level, Actors, LowLevel, MAPPO_LOW_LEVEL_DIR,
     SURVIVORS_FILE,
 };
+use crate::marl::hrl::train::TRAIN_INTERVAL;
 use crate::marl::hrl::{HighLevelSpec, DECISION_INTERVAL};
 use crate::sim::scenario::{Case, STAGE_LIMITS};
 
@@ -48,9 +49,13 @@ pub struct RhoSuccArgs {
     /// High-level training episodes (docs/training.md#mappo: 200).
     #[arg(long)]
     pub episodes: Option<usize>,
-    /// Steps between decisions, both schemes.
+    /// Steps between decisions, both schemes (evaluation).
     #[arg(long, default_value_t = DECISION_INTERVAL)]
     pub interval: u32,
+    /// Steps between the high level's decisions while it trains (docs/hrl.md: every step, as the
+    /// reference's high-level episodes imply).
+    #[arg(long, default_value_t = TRAIN_INTERVAL)]
+    pub train_interval: u32,
     /// Noise levels of the noise axis (base case), comma-separated fractions; empty: none.
     #[arg(long, default_value = "0.02,0.05,0.1")]
     pub noise: String,
@@ -117,9 +122,14 @@ fn options(args: &RhoSuccArgs, out: PathBuf) -> Result<rho_succ::Options, InputE
     if noise.iter().any(|&n| !(0.0..1.0).contains(&n)) {
         return Err(InputError::new("--noise: levels must be in [0, 1)"));
     }
-    if args.seeds == 0 || args.train_seeds == 0 || args.interval == 0 || args.stage3_steps == 0 {
+    if args.seeds == 0
+        || args.train_seeds == 0
+        || args.interval == 0
+        || args.train_interval == 0
+        || args.stage3_steps == 0
+    {
         return Err(InputError::new(
-            "--seeds, --train-seeds, --interval, --stage3-steps: must be at least 1",
+            "--seeds, --train-seeds, --interval, --train-interval, --stage3-steps: must be at least 1",
         ));
     }
     if args.agents < 2 {
@@ -127,6 +137,7 @@ fn options(args: &RhoSuccArgs, out: PathBuf) -> Result<rho_succ::Options, InputE
     }
     let mut spec = HighLevelSpec {
         interval: args.interval,
+        train_interval: args.train_interval,
         velocity: args.velocity,
         ..HighLevelSpec::default()
     };

@@ -6,7 +6,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use skillgraph::graph::{DecisionKind, GraphModel, Library};
 use skillgraph::lab::rho_succ::{
-    load_policies, stage_skills, with_low_level, GraphDecider, MAPPO_LOW_LEVEL_DIR,
+    load_policies, stage_skills, with_low_level, Drift, GraphDecider, MAPPO_LOW_LEVEL_DIR,
 };
 use skillgraph::lab::success::is_success;
 use skillgraph::marl::hrl::run_protocol;
@@ -29,24 +29,29 @@ async fn skill_graph_decides_every_interval_with_the_expected_skills() {
         .unwrap();
         let mut cfg = ScenarioConfig::paper(10);
         cfg.limits = [300, 600, 30];
+        let drift = Drift::new(&library).unwrap();
         let mut decider = GraphDecider {
             model: &model,
+            drift: &drift,
             noise: 0.0,
             rng: ChaCha8Rng::seed_from_u64(0),
         };
         let run = run_protocol(&cfg, 4, 10, false, &mut decider, &policies).unwrap();
         let stages: Vec<Stage> = run.records.iter().map(|r| r.stage).collect();
         assert_eq!(stages, Stage::ALL, "{:?}", run.records);
-        // A decision every 10 steps from step 0, and one at each stage start off that grid.
+        // A decision every 10 steps from step 0, and one at each stage start off that grid; in
+        // stage 1 one per group.
         let mut starts = Vec::new();
         let mut total = 0u32;
         for r in &run.records {
             starts.push(total);
             total += r.steps;
         }
-        let expected = (0..total)
+        let stage1 = run.records[0].steps;
+        let expected: usize = (0..total)
             .filter(|s| s % 10 == 0 || starts.contains(s))
-            .count();
+            .map(|s| if s < stage1 { 2 } else { 1 })
+            .sum();
         assert_eq!(run.decisions.len(), expected, "{:?}", run.decisions);
         assert_eq!(run.rho_succ(), 1.0, "{:?}", run.decisions);
         for d in run.decisions.iter().filter(|d| d.stage == Stage::Survivors) {
@@ -58,6 +63,7 @@ async fn skill_graph_decides_every_interval_with_the_expected_skills() {
         let noisy = |seed| {
             let mut d = GraphDecider {
                 model: &model,
+                drift: &drift,
                 noise: 0.1,
                 rng: ChaCha8Rng::seed_from_u64(seed),
             };

@@ -116,16 +116,17 @@ fn short() -> ScenarioConfig {
 /// Always the stage's expected skill: an oracle that records what it saw.
 struct Oracle {
     set: Available,
-    seen: Vec<(Stage, u32)>,
+    seen: Vec<(Stage, u32, usize)>,
 }
 
 impl Decider for Oracle {
     fn decide(&mut self, p: &DecisionPoint<'_>) -> Result<Choice, MarlError> {
-        self.seen.push((p.stage, p.step));
+        self.seen.push((p.stage, p.step, p.group));
         let k = self.set.expected[p.stage.number() - 1];
         Ok(Choice {
             skills: vec![(self.set.names[k].clone(), 1.0)],
             success: true,
+            reference: None,
         })
     }
 }
@@ -146,9 +147,36 @@ fn protocol_decides_every_interval_and_counts_successes() {
     let stages: Vec<Stage> = run.records.iter().map(|r| r.stage).collect();
     assert_eq!(stages, Stage::ALL, "{:?}", run.records);
     let total: u32 = run.records.iter().map(|r| r.steps).sum();
-    // Every 10 steps, plus one at each stage start that falls between two of them.
-    assert!(run.decisions.len() as u32 >= total.div_ceil(10));
-    assert!(run.decisions.len() as u32 <= total.div_ceil(10) + 2);
+    // Every 10 steps, plus one at each stage start that falls between two of them; in stage 1
+    // both groups decide (A then B), later one group.
+    let stage1 = run.records[0].steps;
+    let points: Vec<u32> = run
+        .decisions
+        .iter()
+        .filter(|d| d.group == 0 || d.stage != Stage::Flocking)
+        .map(|d| d.step)
+        .collect();
+    assert!(points.len() as u32 >= total.div_ceil(10));
+    assert!(points.len() as u32 <= total.div_ceil(10) + 2);
+    let groups: Vec<(u32, usize)> = run
+        .decisions
+        .iter()
+        .filter(|d| d.stage == Stage::Flocking)
+        .map(|d| (d.step, d.group))
+        .collect();
+    let want: Vec<(u32, usize)> = (0..stage1)
+        .step_by(10)
+        .flat_map(|s| [(s, 0), (s, 1)])
+        .collect();
+    assert_eq!(groups, want);
+    assert!(
+        oracle
+            .seen
+            .iter()
+            .filter(|s| s.0 == Stage::Adversarial)
+            .all(|s| s.2 == 0),
+        "only group A decides in the fight"
+    );
     // Every multiple of 10 is a decision step; the others start a stage.
     let steps: Vec<u32> = run.decisions.iter().map(|d| d.step).collect();
     assert!(
@@ -165,7 +193,6 @@ fn protocol_decides_every_interval_and_counts_successes() {
     }
     assert_eq!(run.rho_succ(), 1.0);
     // The stage at each decision is the one the scenario was in at that step.
-    let stage1 = run.records[0].steps;
     for d in &run.decisions {
         if d.step < stage1 {
             assert_eq!(d.stage, Stage::Flocking);
@@ -184,14 +211,21 @@ fn protocol_decides_every_interval_and_counts_successes() {
         &mut rng,
     )
     .unwrap();
-    let mut d = MappoDecider::new(&learner, &set, 0.0, 9, true);
+    let mut d = MappoDecider::new([&learner, &learner], &set, 0.0, 9, true);
     let run = run_protocol(&short(), 4, 10, false, &mut d, &policies()).unwrap();
-    assert_eq!(d.rewards.len(), run.decisions.len());
-    for (dec, r) in run.decisions.iter().zip(&d.rewards) {
-        assert_eq!(*r, if dec.success { 0.0 } else { -1.0 });
-        let k = set.names.iter().position(|n| *n == dec.skills[0]).unwrap();
-        assert_eq!(dec.success, k == set.expected[dec.stage.number() - 1]);
+    // Each team's record holds exactly its own decisions, in order.
+    for team in 0..2 {
+        let mine: Vec<_> = run.decisions.iter().filter(|x| x.group == team).collect();
+        let rec = &d.records[team];
+        assert_eq!(rec.rewards.len(), mine.len());
+        for ((dec, r), stage) in mine.iter().zip(&rec.rewards).zip(&rec.stages) {
+            assert_eq!(*r, if dec.success { 0.0 } else { -1.0 });
+            assert_eq!(*stage, dec.stage);
+            let k = set.names.iter().position(|n| *n == dec.skills[0]).unwrap();
+            assert_eq!(dec.success, k == set.expected[dec.stage.number() - 1]);
+        }
+        assert_eq!(rec.batch.rows, mine.len());
+        assert_eq!(rec.batch.obs.len(), 4 * mine.len());
     }
-    assert_eq!(d.trajectory.rows, run.decisions.len());
-    assert_eq!(d.trajectory.obs.len(), 4 * run.decisions.len());
+    assert!(d.records[1].batch.rows > 0, "group B decides in stage 1");
 }

@@ -1,8 +1,9 @@
 //! The paper's Table III (§V-C): ρ_succ of high-level MAPPO for `dim` available skills and five
 //! test cases, beside the skill graph answering the same decisions in-process, under one decision
-//! protocol (`marl::hrl`), plus the noise axis. How it is built and what it measured: docs/hrl.md.
+//! protocol (`marl::hrl`), plus the drift axis. How it is built and what it measured: docs/hrl.md.
 
 mod decider;
+mod drift;
 mod skills;
 mod table;
 
@@ -17,6 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde_json::json;
 use skillgraph_graph::{GraphModel, Library};
+use skillgraph_marl::hrl::log::TEAMS;
 use skillgraph_marl::hrl::{
     self, available, run_protocol, Available, Decider, HighLevelSpec, MappoDecider, ProtocolRun,
 };
@@ -27,6 +29,7 @@ use skillgraph_sim::metrics::mean_std;
 use skillgraph_sim::scenario::{Case, ScenarioConfig};
 
 pub use decider::GraphDecider;
+pub use drift::{Drift, Expected};
 pub use skills::{
     load_policies, stage_skills, with_low_level, LowLevel, MAPPO_LOW_LEVEL_DIR, SURVIVORS_FILE,
     SURVIVORS_SKILL,
@@ -69,8 +72,14 @@ pub struct Actors {
     pub high_level: HashMap<String, Policy>,
 }
 
-/// One trained (or loaded) high-level policy, its training seconds, and whether it was trained now.
-type Trained = (Mappo, f64, bool);
+/// One trained (or loaded) pair of high-level policies (teams A, B).
+struct Trained {
+    learners: [Mappo; 2],
+    train_s: f64,
+    /// Mean decisions per training episode of each team.
+    decisions: [f64; 2],
+    now: bool,
+}
 
 fn case_config(options: &Options, case: Case) -> ScenarioConfig {
     let mut cfg = ScenarioConfig::for_case(case, options.agents);
@@ -104,6 +113,7 @@ fn runs<D: Decider>(
 fn skill_graph_runs(
     options: &Options,
     model: &GraphModel,
+    drift: &Drift,
     policies: &HashMap<String, Policy>,
 ) -> Result<(ByCase, ByNoise), MarlError> {
     let mut graph = ByCase::new();
@@ -111,6 +121,7 @@ fn skill_graph_runs(
         let r = runs(&case_config(options, case), options, policies, |s| {
             GraphDecider {
                 model,
+                drift,
                 noise: 0.0,
                 rng: ChaCha8Rng::seed_from_u64(s),
             }
@@ -122,6 +133,7 @@ fn skill_graph_runs(
         let r = runs(&case_config(options, Case::Base), options, policies, |s| {
             GraphDecider {
                 model,
+                drift,
                 noise: level,
                 rng: ChaCha8Rng::seed_from_u64(noise_seed(s, level)),
             }
@@ -131,9 +143,9 @@ fn skill_graph_runs(
     Ok((graph, graph_noise))
 }
 
-/// High-level MAPPO for one available set and training seed: the policy kept at `path` when it
-/// was trained for the same set, spec and low level, else trained now on the base case (its
-/// curve written beside it).
+/// High-level MAPPO (both teams) for one available set and training seed: the policies kept at
+/// `high-dim<d>-seed<s>-{A,B}.safetensors` when they were trained for the same set, spec and low
+/// level, else trained now on the base case (the per-update log written beside them).
 fn train_or_load(
     options: &Options,
     dim: usize,
@@ -142,14 +154,22 @@ fn train_or_load(
     policies: &HashMap<String, Policy>,
 ) -> anyhow::Result<Trained> {
     let (out, spec, low_level) = (&options.out, &options.spec, options.low_level.name());
-    let path = out.join(format!("high-dim{dim}-seed{seed}.safetensors"));
+    let stem = out.join(format!("high-dim{dim}-seed{seed}"));
+    let paths = TEAMS.map(|t| out.join(format!("high-dim{dim}-seed{seed}-{t}.safetensors")));
     if !options.retrain {
-        if let Ok((m, meta)) = Mappo::load(&path) {
+        if let (Ok((a, meta)), Ok((b, _))) = (Mappo::load(&paths[0]), Mappo::load(&paths[1])) {
             if meta["available"] == json!(set)
                 && meta["spec"] == json!(spec)
                 && meta["low_level"] == json!(low_level)
             {
-                return Ok((m, meta["train_seconds"].as_f64().unwrap_or(0.0), false));
+                let decisions = serde_json::from_value(meta["decisions_per_episode"].clone())
+                    .unwrap_or([0.0; 2]);
+                return Ok(Trained {
+                    learners: [a, b],
+                    train_s: meta["train_seconds"].as_f64().unwrap_or(0.0),
+                    decisions,
+                    now: false,
+                });
             }
         }
     }
@@ -159,20 +179,26 @@ fn train_or_load(
         set,
         policies,
         seed,
-        |_, _, _| {},
+        |_| {},
     )?;
     let meta = json!({
         "available": set, "spec": spec, "seed": seed, "train_seconds": hl.train_s,
-        "low_level": low_level,
+        "low_level": low_level, "decisions_per_episode": hl.decisions_per_episode,
     });
-    hl.learner.save(&path, &meta)?;
-    let stem = out.join(format!("high-dim{dim}-seed{seed}"));
-    hl.curve.write_csv(&stem.with_extension("curve.csv"))?;
-    hl.curve.plot(
-        &stem.with_extension("curve.png"),
-        &format!("high-level MAPPO dim {dim} seed {seed}: reward per decision"),
+    for (learner, path) in hl.learners.iter().zip(&paths) {
+        learner.save(path, &meta)?;
+    }
+    hl.log.write_csv(&stem.with_extension("updates.csv"))?;
+    hl.log.plot(
+        &stem,
+        &format!("high-level MAPPO, dim {dim}, training seed {seed}"),
     )?;
-    Ok((hl.learner, hl.train_s, true))
+    Ok(Trained {
+        learners: hl.learners,
+        train_s: hl.train_s,
+        decisions: hl.decisions_per_episode,
+        now: true,
+    })
 }
 
 /// HRL-MAPPO's runs per dim, per case and per noise level: all (train seed × test run) runs of
@@ -180,7 +206,7 @@ fn train_or_load(
 fn mappo_runs(
     options: &Options,
     sets: &[Available],
-    trained: &[(usize, &Mappo)],
+    trained: &[(usize, &[Mappo; 2])],
     policies: &HashMap<String, Policy>,
 ) -> Result<(Vec<ByCase>, Vec<ByNoise>), MarlError> {
     let mut mappo = Vec::new();
@@ -188,17 +214,17 @@ fn mappo_runs(
     for (i, set) in sets.iter().enumerate() {
         let mut per_case = ByCase::new();
         let mut per_noise: ByNoise = options.noise.iter().map(|&l| (l, Vec::new())).collect();
-        for (_, learner) in trained.iter().filter(|(j, _)| *j == i) {
+        for (_, [a, b]) in trained.iter().filter(|(j, _)| *j == i) {
             for &case in &options.cases {
                 let r = runs(&case_config(options, case), options, policies, |s| {
-                    MappoDecider::new(learner, set, 0.0, s, false)
+                    MappoDecider::new([a, b], set, 0.0, s, false)
                 })?;
                 per_case.entry(case.name()).or_default().extend(r);
             }
             for (level, acc) in per_noise.iter_mut() {
                 let l = *level;
                 let r = runs(&case_config(options, Case::Base), options, policies, |s| {
-                    MappoDecider::new(learner, set, l, noise_seed(s, l), false)
+                    MappoDecider::new([a, b], set, l, noise_seed(s, l), false)
                 })?;
                 acc.extend(r);
             }
@@ -243,18 +269,25 @@ pub fn run(
     let (seeds, interval, spec) = (options.seeds, options.spec.interval, &options.spec);
     writeln!(
         out,
-        "protocol: decision every {interval} steps; {seeds} test runs per cell (seeds 0..{}); \
-         {} high-level training seeds × {} episodes per dim; stage limits {:?}; HRL-MAPPO's \
-         low level: {}",
+        "protocol: decision every {interval} steps (both teams in stage 1); {seeds} test runs per \
+         cell (seeds 0..{}); {} high-level training seeds × {} episodes per dim; stage limits \
+         {:?}; HRL-MAPPO's low level: {}",
         seeds - 1,
         options.train_seeds,
         spec.config.episodes,
         case_config(options, Case::Base).limits,
         options.low_level.name()
     )?;
+    writeln!(
+        out,
+        "high-level training: one policy per team, a decision every {} step(s), buffer {} rows per \
+         team, first update at {} rows, each update {} batches of {} rows",
+        spec.train_interval, spec.buffer, spec.gate, spec.config.ppo_epochs, spec.config.batch_size
+    )?;
 
+    let drift = Drift::new(library).map_err(|e| InputError::new(format!("--library: {e}")))?;
     let t0 = Instant::now();
-    let (graph, graph_noise) = skill_graph_runs(options, model, &actors.library)?;
+    let (graph, graph_noise) = skill_graph_runs(options, model, &drift, &actors.library)?;
     let graph_s = t0.elapsed().as_secs_f64();
 
     let t1 = Instant::now();
@@ -275,10 +308,10 @@ pub fn run(
     let train_s = t1.elapsed().as_secs_f64();
 
     let t2 = Instant::now();
-    let learners: Vec<(usize, &Mappo)> = jobs
+    let learners: Vec<(usize, &[Mappo; 2])> = jobs
         .iter()
         .zip(&trained)
-        .map(|(&(i, _), (m, _, _))| (i, m))
+        .map(|(&(i, _), t)| (i, &t.learners))
         .collect();
     let (mappo, mappo_noise) = mappo_runs(options, &sets, &learners, &actors.high_level)?;
     let eval_s = t2.elapsed().as_secs_f64();
@@ -301,14 +334,23 @@ pub fn run(
         write!(out, "{noise_table}")?;
     }
     results.write_lines(out)?;
-    let trained_now = trained.iter().filter(|t| t.2).count();
-    let train_each: Vec<f64> = trained.iter().map(|t| t.1).collect();
+    let trained_now = trained.iter().filter(|t| t.now).count();
+    let train_each: Vec<f64> = trained.iter().map(|t| t.train_s).collect();
     let (tm, _) = mean_std(&train_each);
     writeln!(
         out,
         "high_level_train_seconds_mean {tm:.1} s ({trained_now} trained now, {} loaded)",
         trained.len() - trained_now
     )?;
+    for (team, name) in TEAMS.iter().enumerate() {
+        let per: Vec<f64> = trained.iter().map(|t| t.decisions[team]).collect();
+        let (m, s) = mean_std(&per);
+        writeln!(
+            out,
+            "high_level_train_decisions_per_episode team={name} mean={m:.1} std={s:.1} interval={}",
+            spec.train_interval
+        )?;
+    }
     writeln!(out, "wall_skill_graph {graph_s:.1} s")?;
     writeln!(out, "wall_mappo_train {train_s:.1} s")?;
     writeln!(out, "wall_mappo_eval {eval_s:.1} s")?;

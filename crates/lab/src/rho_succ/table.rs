@@ -52,6 +52,30 @@ pub fn stats(runs: &[ProtocolRun]) -> (f64, f64) {
     mean_std(&runs.iter().map(ProtocolRun::rho_succ).collect::<Vec<_>>())
 }
 
+/// Mean and population std of per-run ρ_succ of the reference decider (the ideal model) on the
+/// same decision points.
+pub fn reference_stats(runs: &[ProtocolRun]) -> (f64, f64) {
+    mean_std(
+        &runs
+            .iter()
+            .filter_map(ProtocolRun::reference_rho_succ)
+            .collect::<Vec<_>>(),
+    )
+}
+
+/// Per stage (1–3): the share of all the runs' decisions in that stage that succeed (`None`
+/// without any).
+pub fn stage_shares(runs: &[ProtocolRun]) -> [Option<f64>; 3] {
+    Stage::ALL.map(|stage| {
+        let (hits, n) = runs
+            .iter()
+            .flat_map(|r| &r.decisions)
+            .filter(|d| d.stage == stage)
+            .fold((0usize, 0usize), |(h, n), d| (h + usize::from(d.success), n + 1));
+        (n > 0).then(|| hits as f64 / n as f64)
+    })
+}
+
 /// Per stage (1–3): mean ± std of its steps over the runs that reached it.
 fn stage_lengths(runs: &[ProtocolRun]) -> Vec<(usize, f64, f64, usize)> {
     Stage::ALL
@@ -158,10 +182,21 @@ impl Table3 {
             "| skill graph (query noise) | any | {} |",
             cells.join(" | ")
         );
+        let cells: Vec<String> = self
+            .graph_noise
+            .iter()
+            .map(|(_, r)| pct(reference_stats(r)))
+            .collect();
+        let _ = writeln!(
+            noise_table,
+            "| ideal model (designed similarity, same queries) | any | {} |",
+            cells.join(" | ")
+        );
         noise_table
     }
 
-    /// One line per figure: `rho_succ`, `rho_succ_noise`, `stage_steps`, `decisions_per_run`.
+    /// One line per figure: `rho_succ`, `rho_succ_noise` (the skill graph's with the ideal
+    /// model's beside it), `rho_succ_stage`, `stage_steps`, `decisions_per_run`.
     pub fn write_lines(&self, out: &mut dyn Write) -> std::io::Result<()> {
         for (i, &dim) in self.dims.iter().enumerate() {
             for &case in &self.cases {
@@ -189,6 +224,36 @@ impl Table3 {
             writeln!(
                 out,
                 "rho_succ_noise scheme=skill_graph noise={level} mean={m:.4} std={s:.4}"
+            )?;
+            let (m, s) = reference_stats(r);
+            writeln!(
+                out,
+                "rho_succ_noise scheme=ideal noise={level} mean={m:.4} std={s:.4}"
+            )?;
+        }
+        let share = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.4}"));
+        let base = Case::Base.name();
+        for (i, &dim) in self.dims.iter().enumerate() {
+            if let Some(r) = self.mappo[i].get(base) {
+                let [a, b, c] = stage_shares(r).map(share);
+                writeln!(
+                    out,
+                    "rho_succ_stage scheme=mappo dim={dim} case={base} noise=0 stage1={a} stage2={b} stage3={c}"
+                )?;
+            }
+            for (level, r) in &self.mappo_noise[i] {
+                let [a, b, c] = stage_shares(r).map(share);
+                writeln!(
+                    out,
+                    "rho_succ_stage scheme=mappo dim={dim} case={base} noise={level} stage1={a} stage2={b} stage3={c}"
+                )?;
+            }
+        }
+        for (level, r) in &self.graph_noise {
+            let [a, b, c] = stage_shares(r).map(share);
+            writeln!(
+                out,
+                "rho_succ_stage scheme=skill_graph case={base} noise={level} stage1={a} stage2={b} stage3={c}"
             )?;
         }
         for &case in &self.cases {
@@ -272,7 +337,10 @@ impl Table3 {
         })).collect::<Vec<_>>());
         let graph = json!({
             "cases": cases.iter().map(|c| (c.name(), cell(&self.graph[c.name()]))).collect::<BTreeMap<_, _>>(),
-            "noise": self.graph_noise.iter().map(|(l, r)| json!({"level": l, "rho_succ": cell(r)})).collect::<Vec<_>>(),
+            "noise": self.graph_noise.iter().map(|(l, r)| {
+                let (m, s) = reference_stats(r);
+                json!({"level": l, "rho_succ": cell(r), "ideal": {"mean": m, "std": s}})
+            }).collect::<Vec<_>>(),
         });
         (mappo, graph)
     }

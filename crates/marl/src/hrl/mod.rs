@@ -2,17 +2,24 @@
 //! with the skill graph (docs/hrl.md).
 //!
 //! **Protocol.** A scenario run (the three-stage demo, [`Scenario`]) is stepped to its end; every
-//! [`DECISION_INTERVAL`] steps (from step 0) the deciding group (A in stages 1–2, the survivors in
-//! stage 3) takes one decision: a [`Decider`] names the skill(s) to act with until the next
-//! decision, and whether that decision succeeds for the current stage. Every learned-acting robot
-//! of the stage then acts with the named actor (a blend: `a = Σ w_j a_j`). ρ_succ = successes /
-//! decisions.
+//! [`DECISION_INTERVAL`] steps (from step 0), and at once when a stage starts, each deciding group
+//! takes one decision: both groups in stage 1 (each for its own flock), group A in stage 2 (group
+//! B is the scripted red team), the survivors in stage 3. A [`Decider`] names the skill(s) the
+//! group's learned-acting robots act with until the next decision (a blend: `a = Σ w_j a_j`), and
+//! whether that decision succeeds. ρ_succ = successes / decisions.
 //!
-//! **High-level MAPPO.** Observation `o_g = [x_rg, n_g/50, n_r/50]` (x_rg = centre of the other
-//! group's alive robots minus the own group's, 0 when either has none; optionally with the
-//! relative mean velocity), a discrete action over the `dim` available skills, reward −1 when the
-//! chosen skill is not the stage's expected one, whole-scenario episodes, centralised value on
-//! both groups' observations.
+//! **High-level MAPPO.** One policy per team ([`MappoDecider`]; trained in [`train`]).
+//! Observation `o_g = [x_rg, n_g/50, n_r/50]` (x_rg = centre of the other group's alive robots
+//! minus the own group's, 0 when either has none; optionally with the relative mean velocity), a
+//! discrete action over the `dim` available skills, reward −1 when the chosen skill is not the
+//! stage's expected one, centralised value on both groups' observations.
+
+mod decider;
+pub mod log;
+pub mod train;
+
+pub use decider::{MappoDecider, TeamRecord};
+pub use train::{train_high_level, HighLevel, HighLevelSpec};
 
 use std::collections::HashMap;
 
@@ -23,17 +30,10 @@ use serde::{Deserialize, Serialize};
 use skillgraph_sim::scenario::{centre, Scenario, ScenarioConfig, Stage, StageQuery, StageRecord};
 use skillgraph_sim::Vec2;
 
-use crate::curve::Curve;
-use crate::mappo::learner::{Head, Mappo, PpoBatch, UpdateStats};
-use crate::mappo::math::gae;
-use crate::mappo::MappoConfig;
-use crate::mlp::Workspace;
 use crate::policy::{blend_learner_rows, Policy};
-use crate::seed::stream;
-use crate::train::RoundLog;
 use crate::MarlError;
 
-/// Steps between two decisions (1 s at dt = 0.1 s), both schemes.
+/// Steps between two decisions (1 s at dt = 0.1 s), both schemes' evaluation.
 pub const DECISION_INTERVAL: u32 = 10;
 /// Alive counts are divided by this in the observation (the paper's group size).
 pub const COUNT_SCALE: f32 = 50.0;
@@ -143,11 +143,25 @@ pub fn reward(chosen: usize, expected: usize) -> f32 {
     }
 }
 
-/// Multiplies every value by `1 + u`, u ~ U(−level, level) (the noise axis; 0 = none).
-pub fn perturb(values: &mut [f32], level: f64, rng: &mut ChaCha8Rng) {
+/// The span each high-level observation value is scaled by on the drift axis: the arena side
+/// `side` for the relative centre, the robots' top speed (1 m/s) for the relative velocity, 1 for a
+/// count share (`obs_len` 4 without velocity, 6 with).
+pub fn observation_spans(obs_len: usize, side: f64) -> Vec<f32> {
+    let mut spans = vec![side as f32; 2];
+    if obs_len == obs_dim(true) {
+        spans.extend([1.0; 2]);
+    }
+    spans.extend([1.0; 2]);
+    spans
+}
+
+/// Adds `u·span` to every value, u ~ U(−level, level) drawn per value (the drift axis; 0 = none):
+/// additive, so a value at 0 (an eliminated group's count, the relative centre once one group is
+/// gone) moves too.
+pub fn perturb_observation(values: &mut [f32], spans: &[f32], level: f64, rng: &mut ChaCha8Rng) {
     if level > 0.0 {
-        for v in values.iter_mut() {
-            *v *= 1.0 + rng.random_range(-level..=level) as f32;
+        for (v, span) in values.iter_mut().zip(spans) {
+            *v += span * rng.random_range(-level..=level) as f32;
         }
     }
 }
@@ -155,6 +169,8 @@ pub fn perturb(values: &mut [f32], level: f64, rng: &mut ChaCha8Rng) {
 /// What a decider sees at a decision.
 pub struct DecisionPoint<'a> {
     pub stage: Stage,
+    /// The deciding group (0 = A, 1 = B).
+    pub group: usize,
     /// Steps since the run started.
     pub step: u32,
     pub environment: [f64; 2],
@@ -165,11 +181,14 @@ pub struct DecisionPoint<'a> {
     pub state: &'a [f32],
 }
 
-/// A decision: the skills to act with (weights sum to 1) and whether it is a success.
+/// A decision: the skills to act with (weights sum to 1), whether it is a success, and whether
+/// a reference decider would have succeeded on the same decision point (the drift axis's ideal
+/// model; `None` without one).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Choice {
     pub skills: Vec<(String, f32)>,
     pub success: bool,
+    pub reference: Option<bool>,
 }
 
 /// One scheme's decision maker.
@@ -182,8 +201,10 @@ pub trait Decider {
 pub struct Decision {
     pub stage: Stage,
     pub step: u32,
+    pub group: usize,
     pub skills: Vec<String>,
     pub success: bool,
+    pub reference: Option<bool>,
 }
 
 /// One protocol run.
@@ -211,10 +232,28 @@ impl ProtocolRun {
             s as f64 / t as f64
         }
     }
+
+    /// The reference decider's ρ_succ on the same decision points (`None` without one).
+    pub fn reference_rho_succ(&self) -> Option<f64> {
+        let hits: Vec<bool> = self.decisions.iter().filter_map(|d| d.reference).collect();
+        (!hits.is_empty())
+            .then(|| hits.iter().filter(|&&h| h).count() as f64 / hits.len() as f64)
+    }
+}
+
+/// The groups that decide in the scenario's current stage, one per env of the stage (env k acts
+/// on group k's decision): both in stage 1, A in the fight (B is the scripted red team), the
+/// survivors' group in stage 3.
+pub fn deciding_groups(scenario: &Scenario) -> Vec<usize> {
+    match scenario.stage() {
+        Stage::Flocking => vec![0, 1],
+        _ => vec![scenario.deciding_group()],
+    }
 }
 
 /// Runs the scenario `cfg` from `seed` to its end under the protocol, deciding every
-/// `interval` steps with `decider`; `policies` holds every actor a decision may name.
+/// `interval` steps with `decider` (once per deciding group, [`deciding_groups`]); `policies`
+/// holds every actor a decision may name.
 pub fn run_protocol(
     cfg: &ScenarioConfig,
     seed: u64,
@@ -230,7 +269,8 @@ pub fn run_protocol(
     }
     let mut scenario = Scenario::new(cfg.clone(), seed)?;
     let mut decisions = Vec::new();
-    let mut members: Vec<(String, f32)> = Vec::new();
+    // Per env of the stage: the skills its robots act with.
+    let mut members: Vec<Vec<(String, f32)>> = Vec::new();
     let mut decided_for = None;
     while !scenario.is_over() {
         let step = scenario.steps().1;
@@ -238,38 +278,47 @@ pub fn run_protocol(
         // may not even read this stage's observations (adversarial skills observe health).
         if step % interval == 0 || decided_for != Some(scenario.stage()) {
             decided_for = Some(scenario.stage());
-            let g = scenario.deciding_group();
-            let obs = observation(&scenario, g, velocity);
-            let st = state(&scenario, g, velocity);
-            let point = DecisionPoint {
-                stage: scenario.stage(),
-                step,
-                environment: cfg.environment,
-                query: scenario.query(),
-                obs: &obs,
-                state: &st,
-            };
-            let choice = decider.decide(&point)?;
-            for (name, _) in &choice.skills {
-                if !policies.contains_key(name) {
-                    return Err(MarlError::Config(format!(
-                        "the decided skill `{name}` has no loaded actor"
-                    )));
+            members.clear();
+            for g in deciding_groups(&scenario) {
+                let obs = observation(&scenario, g, velocity);
+                let st = state(&scenario, g, velocity);
+                let point = DecisionPoint {
+                    stage: scenario.stage(),
+                    group: g,
+                    step,
+                    environment: cfg.environment,
+                    query: scenario.query(),
+                    obs: &obs,
+                    state: &st,
+                };
+                let choice = decider.decide(&point)?;
+                for (name, _) in &choice.skills {
+                    if !policies.contains_key(name) {
+                        return Err(MarlError::Config(format!(
+                            "the decided skill `{name}` has no loaded actor"
+                        )));
+                    }
                 }
+                decisions.push(Decision {
+                    stage: scenario.stage(),
+                    step,
+                    group: g,
+                    skills: choice.skills.iter().map(|(n, _)| n.clone()).collect(),
+                    success: choice.success,
+                    reference: choice.reference,
+                });
+                members.push(choice.skills);
             }
-            decisions.push(Decision {
-                stage: scenario.stage(),
-                step,
-                skills: choice.skills.iter().map(|(n, _)| n.clone()).collect(),
-                success: choice.success,
-            });
-            members = choice.skills;
         }
-        let acting: Vec<(&Policy, f64)> = members
+        let acting: Vec<Vec<(&Policy, f64)>> = members
             .iter()
-            .map(|(n, w)| (&policies[n], f64::from(*w)))
+            .map(|m| {
+                m.iter()
+                    .map(|(n, w)| (&policies[n], f64::from(*w)))
+                    .collect()
+            })
             .collect();
-        if let Some((policy, _)) = acting.iter().find(|(p, _)| p.obs_dim() != 28) {
+        if let Some((policy, _)) = acting.iter().flatten().find(|(p, _)| p.obs_dim() != 28) {
             // An adversarial skill observes as it was trained (28 values, or 32 with health).
             let _ = scenario.match_obs_dim(policy.obs_dim());
         }
@@ -277,7 +326,8 @@ pub fn run_protocol(
         let actions = scenario
             .envs()
             .iter()
-            .map(|env| {
+            .zip(&acting)
+            .map(|(env, acting)| {
                 let fitting: Vec<(&Policy, f64)> = acting
                     .iter()
                     .copied()
@@ -295,177 +345,3 @@ pub fn run_protocol(
     })
 }
 
-/// High-level MAPPO as a decider: deterministic (argmax) for evaluation, or sampling and
-/// recording its decisions for training.
-pub struct MappoDecider<'a> {
-    pub learner: &'a Mappo,
-    pub available: &'a Available,
-    /// Observation noise level (the noise axis).
-    pub noise: f64,
-    pub rng: ChaCha8Rng,
-    /// Sample actions and record the trajectory (training).
-    pub explore: bool,
-    pub trajectory: PpoBatch,
-    pub rewards: Vec<f32>,
-    pub values: Vec<f32>,
-    ws: Workspace,
-}
-
-impl<'a> MappoDecider<'a> {
-    pub fn new(
-        learner: &'a Mappo,
-        available: &'a Available,
-        noise: f64,
-        seed: u64,
-        explore: bool,
-    ) -> Self {
-        Self {
-            learner,
-            available,
-            noise,
-            rng: ChaCha8Rng::seed_from_u64(seed),
-            explore,
-            trajectory: PpoBatch::default(),
-            rewards: Vec::new(),
-            values: Vec::new(),
-            ws: Workspace::default(),
-        }
-    }
-}
-
-impl Decider for MappoDecider<'_> {
-    fn decide(&mut self, point: &DecisionPoint<'_>) -> Result<Choice, MarlError> {
-        let mut obs = point.obs.to_vec();
-        perturb(&mut obs, self.noise, &mut self.rng);
-        let (a, logp) = if self.explore {
-            self.learner.act(&obs, 1, &mut self.ws, Some(&mut self.rng))
-        } else {
-            self.learner.act(&obs, 1, &mut self.ws, None)
-        };
-        let chosen = a[0] as usize;
-        let expected = self.available.expected[point.stage.number() - 1];
-        if self.explore {
-            let v = self.learner.values(point.state, 1, &mut self.ws)[0];
-            let t = &mut self.trajectory;
-            t.rows += 1;
-            t.obs.extend_from_slice(&obs);
-            t.share.extend_from_slice(point.state);
-            t.actions.push(a[0]);
-            t.logp.push(logp[0]);
-            self.values.push(v);
-            self.rewards.push(reward(chosen, expected));
-        }
-        Ok(Choice {
-            skills: vec![(self.available.names[chosen].clone(), 1.0)],
-            success: chosen == expected,
-        })
-    }
-}
-
-/// How the high level is trained.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct HighLevelSpec {
-    pub config: MappoConfig,
-    pub interval: u32,
-    pub velocity: bool,
-}
-
-impl Default for HighLevelSpec {
-    fn default() -> Self {
-        Self {
-            config: MappoConfig::high_level(),
-            interval: DECISION_INTERVAL,
-            velocity: false,
-        }
-    }
-}
-
-/// A trained high-level policy and its per-episode curve (reward = mean per decision).
-pub struct HighLevel {
-    pub learner: Mappo,
-    pub curve: Curve,
-    pub train_s: f64,
-}
-
-/// Trains the high level for `available` on `scenario` (the base case), one whole-scenario
-/// episode per PPO update, scenario seeds [`TRAIN_SCENARIO_SEEDS`] + 1000·seed + episode.
-pub fn train_high_level(
-    spec: &HighLevelSpec,
-    scenario: &ScenarioConfig,
-    available: &Available,
-    policies: &HashMap<String, Policy>,
-    seed: u64,
-    mut on_episode: impl FnMut(usize, f64, &UpdateStats),
-) -> Result<HighLevel, MarlError> {
-    let started = std::time::Instant::now();
-    let mut config = spec.config;
-    config.seed = seed;
-    let od = obs_dim(spec.velocity);
-    let mut init = stream(seed, 20);
-    let mut learner = Mappo::new(
-        config,
-        Head::Discrete {
-            actions: available.names.len(),
-        },
-        od,
-        2 * od,
-        &mut init,
-    )?;
-    let mut update_rng = stream(seed, 21);
-    let mut curve = Curve::default();
-    for episode in 0..config.episodes {
-        let t0 = std::time::Instant::now();
-        let scenario_seed = TRAIN_SCENARIO_SEEDS + 1000 * seed + episode as u64;
-        let mut decider = MappoDecider::new(&learner, available, 0.0, scenario_seed ^ 0x5eed, true);
-        run_protocol(
-            scenario,
-            scenario_seed,
-            spec.interval,
-            spec.velocity,
-            &mut decider,
-            policies,
-        )?;
-        let MappoDecider {
-            mut trajectory,
-            rewards,
-            values,
-            ..
-        } = decider;
-        let (adv, ret) = gae(
-            &rewards,
-            &values,
-            0.0,
-            true,
-            config.gamma as f32,
-            config.gae_lambda as f32,
-        );
-        trajectory.adv = adv;
-        trajectory.returns = ret;
-        let rollout_s = t0.elapsed().as_secs_f64();
-        let stats = learner.update(&trajectory, &mut update_rng)?;
-        let mean = rewards.iter().map(|&r| f64::from(r)).sum::<f64>() / rewards.len().max(1) as f64;
-        on_episode(episode + 1, mean, &stats);
-        curve.push(RoundLog {
-            episode: episode + 1,
-            reward: mean,
-            reward_std: 0.0,
-            critic_loss: stats.value_loss,
-            actor_loss: stats.policy_loss,
-            updates: stats.steps,
-            env_steps: 0,
-            transitions: rewards.len(),
-            rollout_s,
-            update_s: t0.elapsed().as_secs_f64() - rollout_s,
-            distance_error: None,
-            order: None,
-            green_alive: None,
-            red_alive: None,
-            wins: None,
-        });
-    }
-    Ok(HighLevel {
-        learner,
-        curve,
-        train_s: started.elapsed().as_secs_f64(),
-    })
-}
