@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use skillgraph_marl::hrl::{
-    available, observation, reward, run_protocol, state, Available, Choice, Decider, DecisionPoint,
-    MappoDecider, StageSkills,
+    available, observation, observation_spans, perturb_observation, reward, run_protocol, state,
+    Available, Choice, Decider, DecisionPoint, MappoDecider, StageSkills,
 };
 use skillgraph_marl::mappo::learner::{Head, Mappo};
 use skillgraph_marl::mappo::MappoConfig;
@@ -48,6 +48,30 @@ fn observation_is_the_relative_centre_and_the_scaled_counts() {
         state(&s, 0, false),
         [o.clone(), observation(&s, 1, false)].concat()
     );
+}
+
+#[test]
+fn observation_noise_is_additive_so_zero_values_move_too() {
+    // Stage 3 after an elimination: x_rg = 0 and the other group's count 0.
+    let clean = [0.0f32, 0.0, 0.6, 0.0];
+    let spans = observation_spans(clean.len(), 6.0);
+    assert_eq!(spans, [6.0, 6.0, 1.0, 1.0]);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut moved = [false; 4];
+    for _ in 0..50 {
+        let mut o = clean;
+        perturb_observation(&mut o, &spans, 0.05, &mut rng);
+        for j in 0..4 {
+            let d = (o[j] - clean[j]).abs();
+            assert!(d <= 0.05 * spans[j] + 1e-6, "{o:?}");
+            moved[j] |= d > 0.0;
+        }
+    }
+    assert_eq!(moved, [true; 4], "every value moves, the zeros included");
+    let mut o = clean;
+    perturb_observation(&mut o, &spans, 0.0, &mut rng);
+    assert_eq!(o, clean, "level 0 leaves the observation alone");
+    assert_eq!(observation_spans(6, 6.0), [6.0, 6.0, 1.0, 1.0, 1.0, 1.0]);
 }
 
 #[test]
