@@ -47,10 +47,7 @@ impl Decider for GraphDecider<'_> {
             .map(|m| (m.skill.clone(), m.weight as f32))
             .collect();
         Ok(Choice {
-            success: expected.accepts(
-                result.decision.kind,
-                skills.iter().map(|(s, _)| s.as_str()),
-            ),
+            success: expected.accepts(result.decision.kind, skills.iter().map(|(s, _)| s.as_str())),
             reference: Some(
                 expected.accepts(ideal.kind, ideal.skills.iter().map(|m| m.skill.as_str())),
             ),

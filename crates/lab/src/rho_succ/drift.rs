@@ -27,7 +27,11 @@ pub enum Expected {
 
 impl Expected {
     /// Whether a decision of `kind` naming `skills` (repeats allowed) gives this answer.
-    pub fn accepts<'a>(&self, kind: DecisionKind, skills: impl IntoIterator<Item = &'a str>) -> bool {
+    pub fn accepts<'a>(
+        &self,
+        kind: DecisionKind,
+        skills: impl IntoIterator<Item = &'a str>,
+    ) -> bool {
         let mut used: Vec<&str> = skills.into_iter().collect();
         used.sort_unstable();
         used.dedup();
@@ -225,7 +229,13 @@ impl Drift {
     }
 
     /// The ideal model's decision: the decision rule on [`Drift::ideal_scores`].
-    pub fn ideal(&self, env: &[f64], family: usize, task: &[f64], cfg: &DecisionConfig) -> Decision {
+    pub fn ideal(
+        &self,
+        env: &[f64],
+        family: usize,
+        task: &[f64],
+        cfg: &DecisionConfig,
+    ) -> Decision {
         let scores = self.ideal_scores(env, family, task);
         decide(
             &self.schema,
@@ -338,7 +348,13 @@ mod tests {
             assert!((t[2] - 0.4).abs() <= 0.05 + 1e-12, "{t:?}");
             assert!((t[3] - 3.0).abs() <= 0.4 + 1e-12, "{t:?}");
         }
-        let (_, t) = d.perturb(&FIXED_6, ADVERSARIAL, &[1.0, 0.0, 1.0, 3.0, 0.3], 0.0, &mut rng);
+        let (_, t) = d.perturb(
+            &FIXED_6,
+            ADVERSARIAL,
+            &[1.0, 0.0, 1.0, 3.0, 0.3],
+            0.0,
+            &mut rng,
+        );
         assert_eq!(t, [1.0, 0.0, 1.0, 3.0, 0.3]);
     }
 
@@ -348,13 +364,25 @@ mod tests {
         let cfg = DecisionConfig::default();
         let ideal = |fam, task: &[f64]| d.ideal(&FIXED_6, fam, task, &cfg);
         let sel = ideal(FLOCKING, &[1.0, 0.0, 0.4, 3.0]);
-        assert_eq!((sel.kind, sel.skills[0].skill.as_str()), (DecisionKind::Select, "floc_3_fixed"));
+        assert_eq!(
+            (sel.kind, sel.skills[0].skill.as_str()),
+            (DecisionKind::Select, "floc_3_fixed")
+        );
         let fight = ideal(ADVERSARIAL, &[1.0, 0.0, 1.0, 3.0, 0.3]);
-        assert_eq!((fight.kind, fight.skills[0].skill.as_str()), (DecisionKind::Select, "adve_2_fixed"));
+        assert_eq!(
+            (fight.kind, fight.skills[0].skill.as_str()),
+            (DecisionKind::Select, "adve_2_fixed")
+        );
         let blend = ideal(FLOCKING, &[1.0, 0.0, 0.6, 3.0]);
         let mut names: Vec<&str> = blend.skills.iter().map(|m| m.skill.as_str()).collect();
         names.sort_unstable();
-        assert_eq!((blend.kind, names), (DecisionKind::Blend, vec!["floc_3_fixed", "floc_4_fixed"]));
-        assert_eq!(ideal(FLOCKING, &[1.0, 0.0, 1.0, 3.0]).kind, DecisionKind::Refine);
+        assert_eq!(
+            (blend.kind, names),
+            (DecisionKind::Blend, vec!["floc_3_fixed", "floc_4_fixed"])
+        );
+        assert_eq!(
+            ideal(FLOCKING, &[1.0, 0.0, 1.0, 3.0]).kind,
+            DecisionKind::Refine
+        );
     }
 }

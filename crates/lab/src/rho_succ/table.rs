@@ -71,7 +71,9 @@ pub fn stage_shares(runs: &[ProtocolRun]) -> [Option<f64>; 3] {
             .iter()
             .flat_map(|r| &r.decisions)
             .filter(|d| d.stage == stage)
-            .fold((0usize, 0usize), |(h, n), d| (h + usize::from(d.success), n + 1));
+            .fold((0usize, 0usize), |(h, n), d| {
+                (h + usize::from(d.success), n + 1)
+            });
         (n > 0).then(|| hits as f64 / n as f64)
     })
 }

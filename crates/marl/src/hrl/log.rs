@@ -125,16 +125,17 @@ impl UpdateLog {
                 }
             }
         }
-        let draw = |path: &Path, y: &str, sub: &str, owned: &[(String, Vec<(f64, f64)>, usize, Dash)]| {
-            let series: Vec<Series<'_>> = owned
-                .iter()
-                .map(|(n, p, c, d)| Series::new(n, p).color(style::color(*c)).dash(*d))
-                .collect();
-            Chart::new(title, "episode", y)
-                .subtitle(sub)
-                .draw(path, &series)
-                .map_err(MarlError::from)
-        };
+        let draw =
+            |path: &Path, y: &str, sub: &str, owned: &[(String, Vec<(f64, f64)>, usize, Dash)]| {
+                let series: Vec<Series<'_>> = owned
+                    .iter()
+                    .map(|(n, p, c, d)| Series::new(n, p).color(style::color(*c)).dash(*d))
+                    .collect();
+                Chart::new(title, "episode", y)
+                    .subtitle(sub)
+                    .draw(path, &series)
+                    .map_err(MarlError::from)
+            };
         draw(
             &stem.with_extension("updates.png"),
             "decision success (share of sampled decisions)",
@@ -186,8 +187,19 @@ mod tests {
         assert_eq!(
             row,
             [
-                "B", "3", "20", "5200", "310", "1.25000", "0.002000", "0.10000", "0.500000",
-                "-0.010000", "0.7500", "", "1.0000"
+                "B",
+                "3",
+                "20",
+                "5200",
+                "310",
+                "1.25000",
+                "0.002000",
+                "0.10000",
+                "0.500000",
+                "-0.010000",
+                "0.7500",
+                "",
+                "1.0000"
             ]
         );
         assert!(lines.next().is_none());

@@ -236,8 +236,7 @@ impl ProtocolRun {
     /// The reference decider's ρ_succ on the same decision points (`None` without one).
     pub fn reference_rho_succ(&self) -> Option<f64> {
         let hits: Vec<bool> = self.decisions.iter().filter_map(|d| d.reference).collect();
-        (!hits.is_empty())
-            .then(|| hits.iter().filter(|&&h| h).count() as f64 / hits.len() as f64)
+        (!hits.is_empty()).then(|| hits.iter().filter(|&&h| h).count() as f64 / hits.len() as f64)
     }
 }
 
@@ -344,4 +343,3 @@ pub fn run_protocol(
         records: scenario.records().to_vec(),
     })
 }
-

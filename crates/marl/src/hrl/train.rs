@@ -109,8 +109,7 @@ pub fn train_high_level(
     for episode in 0..config.episodes {
         let scenario_seed = TRAIN_SCENARIO_SEEDS + 1000 * seed + episode as u64;
         let [a, b] = &learners;
-        let mut decider =
-            MappoDecider::new([a, b], available, 0.0, scenario_seed ^ 0x5eed, true);
+        let mut decider = MappoDecider::new([a, b], available, 0.0, scenario_seed ^ 0x5eed, true);
         run_protocol(
             scenario,
             scenario_seed,
@@ -151,9 +150,8 @@ pub fn train_high_level(
                 rows_stored: buffers[team].len(),
                 new_rows: counts.iter().sum(),
                 stats,
-                success: [0, 1, 2].map(|k| {
-                    (counts[k] > 0).then(|| hits[k] as f64 / counts[k] as f64)
-                }),
+                success: [0, 1, 2]
+                    .map(|k| (counts[k] > 0).then(|| hits[k] as f64 / counts[k] as f64)),
             };
             on_update(&row);
             log.rows.push(row);
