@@ -49,6 +49,11 @@ pub struct UpdateRow {
     pub success: [Option<f64>; 3],
 }
 
+/// One drawn curve: its name, points, palette index and line style.
+type Curve = (String, Vec<(f64, f64)>, usize, Dash);
+/// A logged figure of an update, by name.
+type Metric<'a> = (&'a str, &'a dyn Fn(&UpdateRow) -> Option<f64>);
+
 /// Every update of a training run.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct UpdateLog {
@@ -97,13 +102,13 @@ impl UpdateLog {
                 .collect()
         };
         let dash = |team: usize| if team == 0 { Dash::Solid } else { Dash::Dashed };
-        let mut success: Vec<(String, Vec<(f64, f64)>, usize, Dash)> = Vec::new();
-        for team in 0..2 {
+        let mut success: Vec<Curve> = Vec::new();
+        for (team, name) in TEAMS.iter().enumerate() {
             for stage in 0..3 {
                 let p = points(team, &|r| r.success[stage]);
                 if !p.is_empty() {
                     success.push((
-                        format!("team {}, stage {}", TEAMS[team], stage + 1),
+                        format!("team {name}, stage {}", stage + 1),
                         p,
                         stage,
                         dash(team),
@@ -111,9 +116,9 @@ impl UpdateLog {
                 }
             }
         }
-        let mut spread: Vec<(String, Vec<(f64, f64)>, usize, Dash)> = Vec::new();
-        for team in 0..2 {
-            let metrics: [(&str, &dyn Fn(&UpdateRow) -> Option<f64>); 3] = [
+        let mut spread: Vec<Curve> = Vec::new();
+        for (team, team_name) in TEAMS.iter().enumerate() {
+            let metrics: [Metric<'_>; 3] = [
                 ("entropy (nats)", &|r| Some(r.stats.entropy)),
                 ("approx. KL", &|r| Some(r.stats.approx_kl)),
                 ("clip fraction", &|r| Some(r.stats.clip_fraction)),
@@ -121,21 +126,20 @@ impl UpdateLog {
             for (i, (name, f)) in metrics.iter().enumerate() {
                 let p = points(team, *f);
                 if !p.is_empty() {
-                    spread.push((format!("team {}, {name}", TEAMS[team]), p, i, dash(team)));
+                    spread.push((format!("team {team_name}, {name}"), p, i, dash(team)));
                 }
             }
         }
-        let draw =
-            |path: &Path, y: &str, sub: &str, owned: &[(String, Vec<(f64, f64)>, usize, Dash)]| {
-                let series: Vec<Series<'_>> = owned
-                    .iter()
-                    .map(|(n, p, c, d)| Series::new(n, p).color(style::color(*c)).dash(*d))
-                    .collect();
-                Chart::new(title, "episode", y)
-                    .subtitle(sub)
-                    .draw(path, &series)
-                    .map_err(MarlError::from)
-            };
+        let draw = |path: &Path, y: &str, sub: &str, owned: &[Curve]| {
+            let series: Vec<Series<'_>> = owned
+                .iter()
+                .map(|(n, p, c, d)| Series::new(n, p).color(style::color(*c)).dash(*d))
+                .collect();
+            Chart::new(title, "episode", y)
+                .subtitle(sub)
+                .draw(path, &series)
+                .map_err(MarlError::from)
+        };
         draw(
             &stem.with_extension("updates.png"),
             "decision success (share of sampled decisions)",

@@ -36,10 +36,6 @@ impl Buffer {
         self.rows.rows == 0
     }
 
-    pub fn capacity(&self) -> usize {
-        self.capacity
-    }
-
     /// Appends an episode's rows (with their advantages and returns), overwriting the oldest
     /// rows once the buffer is full.
     pub fn push(&mut self, batch: &PpoBatch) {
