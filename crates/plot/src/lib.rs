@@ -1,7 +1,7 @@
 //! PNG charts in one plotting style (`style`): line charts with the legend beside the data
-//! (`line`), bar charts of scores (`bar`), categorical maps of 2-D slices (`map`), all with an embedded font (`font`), so plots work in
-//! slim containers without system fonts. The swarm pictures of the simulator use the same font
-//! and palette.
+//! (`line`), bar charts of scores (`bar`), categorical maps of 2-D slices (`map`), all with an
+//! embedded font (`font`), so plots work in slim containers without system fonts. The swarm
+//! pictures of the simulator use the same font and palette.
 
 mod bar;
 mod font;
