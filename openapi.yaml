@@ -1541,6 +1541,23 @@ components:
           - 'null'
         state:
           $ref: '#/components/schemas/AdmissionStateView'
+    AtlasCellView:
+      type: object
+      description: An outcome-atlas cell the expected figures were interpolated from.
+      required:
+      - task
+      - weight
+      properties:
+        task:
+          type: array
+          items:
+            type: number
+            format: double
+          description: The cell's task features (the family's order).
+        weight:
+          type: number
+          format: double
+          description: Its interpolation weight (the weights sum to 1).
     BatchRequest:
       type: object
       description: A batch of queries, answered by one model version.
@@ -1696,6 +1713,25 @@ components:
           format: double
         skill:
           type: string
+    ExpectedView:
+      type: object
+      description: |-
+        What the acting skill (or blend) is expected to do at the query, from the outcome atlas
+        (docs/answers.md): measured figures interpolated between grid cells, no simulation.
+      required:
+      - metrics
+      - cells
+      - misses_bar
+      properties:
+        cells:
+          type: array
+          items:
+            $ref: '#/components/schemas/AtlasCellView'
+        metrics:
+          type: object
+        misses_bar:
+          type: boolean
+          description: The expected figures miss the library's bar.
     FailRequest:
       type: object
       description: Body of `POST /v1/jobs/{id}/fail`.
@@ -2184,6 +2220,13 @@ components:
       properties:
         decision:
           $ref: '#/components/schemas/DecisionView'
+        expected:
+          oneOf:
+          - type: 'null'
+          - $ref: '#/components/schemas/ExpectedView'
+            description: |-
+              What the acting skills are expected to do here (the outcome atlas); `null` when the atlas
+              has no entry for them in this arena.
         job:
           oneOf:
           - type: 'null'
