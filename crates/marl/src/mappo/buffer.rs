@@ -5,7 +5,7 @@
 use rand::seq::index;
 use rand_chacha::ChaCha8Rng;
 
-use super::learner::PpoBatch;
+use super::batch::PpoBatch;
 
 /// The rows of past episodes, the oldest overwritten first once `capacity` rows are stored.
 #[derive(Debug, Clone, PartialEq)]

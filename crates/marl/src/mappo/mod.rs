@@ -13,6 +13,7 @@
 //!
 //! The high-level policy of the HRL-MAPPO baseline lives in [`crate::hrl`].
 
+pub mod batch;
 pub mod buffer;
 pub mod learner;
 pub mod math;
