@@ -34,7 +34,12 @@ fn do_nothing_weights() -> Vec<u8> {
         .collect();
     let views: Vec<(String, TensorView<'_>)> = data
         .iter()
-        .map(|(n, s, d)| (n.clone(), TensorView::new(Dtype::F32, s.clone(), d).unwrap()))
+        .map(|(n, s, d)| {
+            (
+                n.clone(),
+                TensorView::new(Dtype::F32, s.clone(), d).unwrap(),
+            )
+        })
         .collect();
     safetensors::serialize(views, None).unwrap()
 }
@@ -64,7 +69,11 @@ async fn qualify_one(app: &TestApp) -> Vec<JobOutcome> {
 }
 
 async fn skill(app: &TestApp, name: &str) -> Value {
-    app.get(&format!("/v1/skills/{name}")).await.json().await.unwrap()
+    app.get(&format!("/v1/skills/{name}"))
+        .await
+        .json()
+        .await
+        .unwrap()
 }
 
 /// The skills a query at d_ref 0.6 ranks (all of the active model's flocking skills).
@@ -90,7 +99,10 @@ async fn retrain(app: &TestApp) {
 async fn an_upload_with_do_nothing_weights_stays_pending_and_is_not_selected_until_forced() {
     let app = spawn_app_with(|c| c.graph.train = tiny_protocol()).await;
     let r = app
-        .upload_skill(&upload_meta("floc_idle", [0.55, 0.65], [2.5, 3.5]), do_nothing_weights())
+        .upload_skill(
+            &upload_meta("floc_idle", [0.55, 0.65], [2.5, 3.5]),
+            do_nothing_weights(),
+        )
         .await;
     assert_eq!(r.status(), StatusCode::CREATED);
     let stored: Value = r.json().await.unwrap();
@@ -99,7 +111,11 @@ async fn an_upload_with_do_nothing_weights_stays_pending_and_is_not_selected_unt
     // Its qualify job is queued, and the library the graph trains on has not changed.
     let jobs: Value = app.get("/v1/jobs").await.json().await.unwrap();
     let job = &jobs["items"][0];
-    assert_eq!((&job["kind"], &job["status"], &job["base_skill"]), (&json!("qualify"), &json!("queued"), &json!("floc_idle")), "{jobs}");
+    assert_eq!(
+        (&job["kind"], &job["status"], &job["base_skill"]),
+        (&json!("qualify"), &json!("queued"), &json!("floc_idle")),
+        "{jobs}"
+    );
     let target: Vec<f64> = serde_json::from_value(job["task"].clone()).unwrap();
     let centre = [1.0, 0.0, 0.6, 3.0];
     assert!(
@@ -115,9 +131,18 @@ async fn an_upload_with_do_nothing_weights_stays_pending_and_is_not_selected_unt
     let q = &judged["admission"]["qualification"];
     assert_eq!(judged["admission"]["state"], "pending", "{judged}");
     assert_eq!(q["bar"]["passed"], false, "{q}");
-    assert_eq!((&q["first_seed"], &q["episodes"]), (&json!(200), &json!(2)), "{q}");
+    assert_eq!(
+        (&q["first_seed"], &q["episodes"]),
+        (&json!(200), &json!(2)),
+        "{q}"
+    );
     let id = job["id"].as_i64().unwrap();
-    let finished: Value = app.get(&format!("/v1/jobs/{id}")).await.json().await.unwrap();
+    let finished: Value = app
+        .get(&format!("/v1/jobs/{id}"))
+        .await
+        .json()
+        .await
+        .unwrap();
     assert_eq!(finished["status"], "succeeded", "{finished}");
     assert_eq!(finished["progress"]["qualification"]["bar"], q["bar"]);
 
@@ -127,18 +152,34 @@ async fn an_upload_with_do_nothing_weights_stays_pending_and_is_not_selected_unt
 
     // Only an operator can force it; then it joins the library and the next model.
     let worker = app.token(Role::Worker).await;
-    let denied = app.post_json("/v1/skills/floc_idle/force", &json!({}), Some(&worker)).await;
+    let denied = app
+        .post_json("/v1/skills/floc_idle/force", &json!({}), Some(&worker))
+        .await;
     assert_eq!(denied.status(), StatusCode::FORBIDDEN);
     let forced = app
-        .post_json("/v1/skills/floc_idle/force", &json!({}), Some(&app.operator))
+        .post_json(
+            "/v1/skills/floc_idle/force",
+            &json!({}),
+            Some(&app.operator),
+        )
         .await;
     assert_eq!(forced.status(), StatusCode::OK);
     let forced: Value = forced.json().await.unwrap();
     assert_eq!(forced["admission"]["state"], "forced", "{forced}");
-    assert!(forced["admission"]["forced_by"].as_str().unwrap().starts_with("token "), "{forced}");
+    assert!(
+        forced["admission"]["forced_by"]
+            .as_str()
+            .unwrap()
+            .starts_with("token "),
+        "{forced}"
+    );
     assert_eq!(forced["admission"]["qualification"], *q, "the figures stay");
     let again = app
-        .post_json("/v1/skills/floc_idle/force", &json!({}), Some(&app.operator))
+        .post_json(
+            "/v1/skills/floc_idle/force",
+            &json!({}),
+            Some(&app.operator),
+        )
         .await;
     assert_eq!(again.status(), StatusCode::CONFLICT);
     let graph: Value = app.get("/v1/graph").await.json().await.unwrap();
@@ -147,7 +188,10 @@ async fn an_upload_with_do_nothing_weights_stays_pending_and_is_not_selected_unt
     assert!(ranked_at_0_6(&app).await.contains(&"floc_idle".to_string()));
     // The console shows the skill's admission.
     let page = app.get("/ui/skills/floc_idle").await.text().await.unwrap();
-    assert!(page.contains("forced") && page.contains("Qualification"), "{page}");
+    assert!(
+        page.contains("forced") && page.contains("Qualification"),
+        "{page}"
+    );
     app.stop().await;
 }
 
@@ -157,7 +201,10 @@ async fn a_skill_that_passes_the_bar_at_its_class_is_admitted() {
     // floc_5_fixed's trained weights, uploaded for its own class (not in the small library).
     let weights = std::fs::read(skills_dir().join("floc_5_fixed.safetensors")).unwrap();
     let r = app
-        .upload_skill(&upload_meta("floc_5_upload", [0.35, 0.45], [3.5, 4.5]), weights)
+        .upload_skill(
+            &upload_meta("floc_5_upload", [0.35, 0.45], [3.5, 4.5]),
+            weights,
+        )
         .await;
     assert_eq!(r.status(), StatusCode::CREATED);
     let outcomes = qualify_one(&app).await;
@@ -181,7 +228,13 @@ async fn a_forced_upload_is_admitted_at_once_and_queues_no_qualification() {
     assert_eq!(r.status(), StatusCode::CREATED);
     let stored: Value = r.json().await.unwrap();
     assert_eq!(stored["admission"]["state"], "forced", "{stored}");
-    assert!(stored["admission"]["forced_by"].as_str().unwrap().contains(" at "), "{stored}");
+    assert!(
+        stored["admission"]["forced_by"]
+            .as_str()
+            .unwrap()
+            .contains(" at "),
+        "{stored}"
+    );
     let jobs: Value = app.get("/v1/jobs").await.json().await.unwrap();
     assert_eq!(jobs["total"], 0, "{jobs}");
     let graph: Value = app.get("/v1/graph").await.json().await.unwrap();

@@ -17,7 +17,12 @@ fn acting(answer: &Value) -> Vec<(String, f64)> {
         .as_array()
         .unwrap()
         .iter()
-        .map(|m| (m["skill"].as_str().unwrap().to_string(), m["weight"].as_f64().unwrap()))
+        .map(|m| {
+            (
+                m["skill"].as_str().unwrap().to_string(),
+                m["weight"].as_f64().unwrap(),
+            )
+        })
         .collect()
 }
 
@@ -45,10 +50,18 @@ async fn the_expected_outcome_is_the_atlas_lookup_of_the_acting_skills() {
             .as_array()
             .unwrap()
             .iter()
-            .map(|c| (serde_json::from_value(c["task"].clone()).unwrap(), c["weight"].as_f64().unwrap()))
+            .map(|c| {
+                (
+                    serde_json::from_value(c["task"].clone()).unwrap(),
+                    c["weight"].as_f64().unwrap(),
+                )
+            })
             .collect();
         assert!(!cells.is_empty(), "{answer}");
-        assert!((cells.iter().map(|(_, w)| w).sum::<f64>() - 1.0).abs() < 1e-9, "{answer}");
+        assert!(
+            (cells.iter().map(|(_, w)| w).sum::<f64>() - 1.0).abs() < 1e-9,
+            "{answer}"
+        );
         for ((task, w), used) in cells.iter().zip(&want.cells) {
             assert_eq!((task, *w), (&used.task, used.weight), "{answer}");
         }

@@ -10,8 +10,8 @@ use super::extract::{parse_json, Authorized, JsonBody, Operate, QueryParams, Rea
 use super::problem::ApiError;
 use super::skills::{read_multipart, skill_view};
 use super::{page, AppState};
-use skillgraph_service::jobs::Completion;
 use skillgraph_service::admission::QualificationReport;
+use skillgraph_service::jobs::Completion;
 use skillgraph_store::jobs::{JobKind, JobRecord, JobStatus};
 use skillgraph_wire::jobs::{
     ClaimRequest, ClaimResponse, CompletionForm, CompletionResponse, CompletionResult, FailRequest,

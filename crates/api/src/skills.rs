@@ -15,8 +15,9 @@ use skillgraph_service::library::{EnvRef, SkillUpload, TaskRef};
 use skillgraph_store::skills::{SkillAdmission, SkillFilter, SkillRecord, SkillStatus};
 use skillgraph_wire::problem::Problem;
 use skillgraph_wire::skills::{
-    AdmissionStateView, AdmissionView, EnvClassRef, NewEnvClass, NewTaskClass, SkillListParams, SkillMetadata, SkillPage,
-    SkillStatusView, SkillUploadForm, SkillView, StatusParam, TaskClassRef, WeightsView,
+    AdmissionStateView, AdmissionView, EnvClassRef, NewEnvClass, NewTaskClass, SkillListParams,
+    SkillMetadata, SkillPage, SkillStatusView, SkillUploadForm, SkillView, StatusParam,
+    TaskClassRef, WeightsView,
 };
 
 /// A stored skill as the wire shows it.
@@ -189,10 +190,7 @@ pub async fn upload(
         curve,
         force: meta.force,
     };
-    let skill = state
-        .service
-        .upload_skill(upload, &auth.caller.key)
-        .await?;
+    let skill = state.service.upload_skill(upload, &auth.caller.key).await?;
     let location = format!("/v1/skills/{}", skill.name);
     let mut response = (StatusCode::CREATED, Json(skill_view(skill))).into_response();
     if let Ok(v) = HeaderValue::from_str(&location) {

@@ -102,7 +102,8 @@ mod tests {
         let spec = tiny();
         let skill = train_from_scratch(&spec, |_| true).unwrap().skill_bytes;
         let q = qualify(&skill, &spec).unwrap();
-        let adversarial = RefineSpec::new(vec![1.0, 6.0], "adversarial", vec![1.0, 0.0, 1.0, 3.0, 0.8]);
+        let adversarial =
+            RefineSpec::new(vec![1.0, 6.0], "adversarial", vec![1.0, 0.0, 1.0, 3.0, 0.8]);
         let err = Qualification::judge(q.evaluation, 200, 2, &adversarial).unwrap_err();
         assert!(err.to_string().contains("flocking family"), "{err}");
     }

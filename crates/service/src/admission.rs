@@ -129,7 +129,10 @@ impl Service {
         if job.kind != JobKind::Qualify {
             return Err(ServiceError::conflict(
                 "id",
-                format!("job {id} is a {} job, not a qualification", job.kind.as_str()),
+                format!(
+                    "job {id} is a {} job, not a qualification",
+                    job.kind.as_str()
+                ),
             ));
         }
         Self::check_lease(&job, &report.lease_token)?;
@@ -142,7 +145,11 @@ impl Service {
         if report.episodes == 0 {
             return Err(ServiceError::input("episodes", "must be at least 1"));
         }
-        let spec = RefineSpec::new(job.environment.clone(), job.family.clone(), job.task.clone());
+        let spec = RefineSpec::new(
+            job.environment.clone(),
+            job.family.clone(),
+            job.task.clone(),
+        );
         let qualification =
             Qualification::judge(evaluation, report.first_seed, report.episodes, &spec)
                 .map_err(|e| ServiceError::input("evaluation", e.to_string()))?;
@@ -159,7 +166,10 @@ impl Service {
         if current.status != JobStatus::Running {
             return Err(ServiceError::conflict(
                 "id",
-                format!("job {id} is {} and cannot be reported", current.status.as_str()),
+                format!(
+                    "job {id} is {} and cannot be reported",
+                    current.status.as_str()
+                ),
             ));
         }
         skill_rows::qualify(&mut tx, &job.base_skill, &stored, passed).await?;
@@ -246,6 +256,8 @@ mod tests {
         assert_eq!(centre.len(), 4);
         assert!((centre[2] - 0.6).abs() < 1e-12 && (centre[3] - 3.0).abs() < 1e-12);
         let missing: BTreeMap<String, ClassValue> = BTreeMap::new();
-        assert!(class_centre(flocking, &missing).unwrap_err().contains("v_max"));
+        assert!(class_centre(flocking, &missing)
+            .unwrap_err()
+            .contains("v_max"));
     }
 }

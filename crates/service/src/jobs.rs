@@ -475,7 +475,10 @@ impl Service {
         if job.kind != JobKind::Refine {
             return Err(ServiceError::conflict(
                 "id",
-                format!("job {id} is a {} job: report its figures to its qualification", job.kind.as_str()),
+                format!(
+                    "job {id} is a {} job: report its figures to its qualification",
+                    job.kind.as_str()
+                ),
             ));
         }
         Self::check_lease(&job, &completion.lease_token)?;
@@ -542,7 +545,13 @@ impl Service {
         }
         // Judged at its target against its base by the worker (docs/service.md#admission).
         let skill = self
-            .insert_skill(&mut tx, &upload, &info.sha256, SkillAdmission::Admitted, None)
+            .insert_skill(
+                &mut tx,
+                &upload,
+                &info.sha256,
+                SkillAdmission::Admitted,
+                None,
+            )
             .await?;
         job_rows::succeed(&mut tx, id, &name).await?;
         let job = existing_job(&mut tx, id).await?;

@@ -313,7 +313,8 @@ impl Service {
             .insert_skill(&mut tx, &upload, &info.sha256, admission, forced_by)
             .await?;
         if !upload.force {
-            self.enqueue_qualification(&mut tx, &record, requester).await?;
+            self.enqueue_qualification(&mut tx, &record, requester)
+                .await?;
         }
         skillgraph_store::commit(tx).await?;
         if upload.force {

@@ -97,8 +97,8 @@ impl Service {
         decision: &Decision,
     ) -> Option<Expected> {
         let atlas = self.atlas.load_full()?;
-        let env = Schema::parse_features(&schema.environment, &query.environment, "environment")
-            .ok()?;
+        let env =
+            Schema::parse_features(&schema.environment, &query.environment, "environment").ok()?;
         let family = schema.family_index(&query.family).ok()?;
         let task =
             Schema::parse_features(&schema.families[family].features, &query.task, "task").ok()?;

@@ -20,8 +20,8 @@ use skillgraph_wire::jobs::{
 };
 use skillgraph_wire::{Client, ClientError};
 
-pub use skillgraph_marl::refine::Admission;
 use skillgraph_marl::qualification::qualify;
+pub use skillgraph_marl::refine::Admission;
 use skillgraph_marl::refine::{fine_tune, RefineSpec};
 use skillgraph_marl::MarlError;
 
@@ -178,7 +178,8 @@ async fn with_heartbeats<T: Send + 'static>(
             }
         }
     };
-    let result = result.unwrap_or_else(|e| Err(MarlError::Config(format!("the job panicked: {e}"))));
+    let result =
+        result.unwrap_or_else(|e| Err(MarlError::Config(format!("the job panicked: {e}"))));
     (result, lost)
 }
 
@@ -206,7 +207,10 @@ async fn run_job(
     claimed: ClaimResponse,
     shutdown: &mut watch::Receiver<bool>,
 ) -> Result<JobOutcome, ClientError> {
-    let base = match client.download("the base weights", &claimed.base_weights).await {
+    let base = match client
+        .download("the base weights", &claimed.base_weights)
+        .await
+    {
         Ok(bytes) => bytes,
         Err(e) => {
             let reason = format!(
@@ -264,7 +268,9 @@ async fn run_qualify(
             match with_retries(|| client.qualification(job.id, &body)).await {
                 Ok(done) => Ok(JobOutcome::Completed(done.skill.name)),
                 Err(ClientError::Status { status, body, .. }) if status == StatusCode::CONFLICT => {
-                    Ok(JobOutcome::Abandoned(format!("the report was refused: {body}")))
+                    Ok(JobOutcome::Abandoned(format!(
+                        "the report was refused: {body}"
+                    )))
                 }
                 Err(e) => Err(e),
             }

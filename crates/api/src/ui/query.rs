@@ -21,10 +21,10 @@ use super::format::{num, url_encode};
 use super::layout::{self, Nav};
 use super::{html_page, UiError, UiResult, BASE};
 use crate::AppState;
-use skillgraph_service::auth::Caller;
-use skillgraph_service::auth::Permission;
 use skillgraph_marl::atlas::Expected;
 use skillgraph_marl::bars::BarMetrics;
+use skillgraph_service::auth::Caller;
+use skillgraph_service::auth::Permission;
 use skillgraph_service::jobs::Answer;
 use skillgraph_service::ServiceError;
 
@@ -36,10 +36,20 @@ fn expected_section(expected: Option<&Expected>) -> Markup {
         return html! { p.muted #expected { "Expected outcome: the atlas has no entry for the acting skills in this arena." } };
     };
     let figures: Vec<(&str, f64)> = match e.metrics {
-        BarMetrics::Flocking { distance_error_ratio, order } => {
-            vec![("distance error / d_ref", distance_error_ratio), ("order", order)]
+        BarMetrics::Flocking {
+            distance_error_ratio,
+            order,
+        } => {
+            vec![
+                ("distance error / d_ref", distance_error_ratio),
+                ("order", order),
+            ]
         }
-        BarMetrics::Adversarial { win_rate, red_alive, green_alive } => vec![
+        BarMetrics::Adversarial {
+            win_rate,
+            red_alive,
+            green_alive,
+        } => vec![
             ("win rate", win_rate),
             ("red alive", red_alive),
             ("green alive", green_alive),

@@ -220,8 +220,12 @@ fn status_badge(status: SkillStatus) -> Markup {
 fn admission_badge(admission: SkillAdmission) -> Markup {
     match admission {
         SkillAdmission::Admitted => html! {},
-        SkillAdmission::Pending => html! { span.status.warn title="not answered until its qualification passes" { "pending" } },
-        SkillAdmission::Forced => html! { span.status.bad title="forced by an operator without passing its qualification" { "forced" } },
+        SkillAdmission::Pending => {
+            html! { span.status.warn title="not answered until its qualification passes" { "pending" } }
+        }
+        SkillAdmission::Forced => {
+            html! { span.status.bad title="forced by an operator without passing its qualification" { "forced" } }
+        }
     }
 }
 
@@ -488,7 +492,10 @@ pub async fn force(
 ) -> UiResult {
     viewer.require_operator()?;
     viewer.check_csrf(&form.csrf)?;
-    let skill = state.service.force_skill(&name, &viewer.requester()).await?;
+    let skill = state
+        .service
+        .force_skill(&name, &viewer.requester())
+        .await?;
     let to = format!("{BASE}/skills/{}", url_encode(&skill.name));
     Ok(Redirect::to(&to).into_response())
 }

@@ -84,7 +84,8 @@ fn form_field(error_field: &str, family: &str) -> String {
     match f {
         "environment.features" | "environment.name" | "environment" => "environment".into(),
         "task.features" | "task.name" | "task.family" | "task" => "task".into(),
-        "name" | "obs_dim" | "act_dim" | "metrics" | "provenance" | "weights" | "curve" | "force" => f.into(),
+        "name" | "obs_dim" | "act_dim" | "metrics" | "provenance" | "weights" | "curve"
+        | "force" => f.into(),
         _ if f.starts_with("metrics") => "metrics".into(),
         _ => FORM.into(),
     }
@@ -407,7 +408,11 @@ pub async fn submit(
         .to_string();
     let (status, errors) = match build(&schema, &fields, weights, curve) {
         Err(errors) => (StatusCode::UNPROCESSABLE_ENTITY, errors),
-        Ok(upload) => match state.service.upload_skill(upload, &viewer.requester()).await {
+        Ok(upload) => match state
+            .service
+            .upload_skill(upload, &viewer.requester())
+            .await
+        {
             Ok(skill) => {
                 // The table filtered to the new skill's classes shows it on the first page.
                 let notice = match skill.admission {

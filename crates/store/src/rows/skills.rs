@@ -128,9 +128,7 @@ pub fn record(row: Row) -> Result<SkillRecord, StoreError> {
         metrics: metrics.map(|m| json("skills", &m)).transpose()?,
         status: SkillStatus::parse(&status)?,
         admission: SkillAdmission::parse(&admission)?,
-        qualification: qualification
-            .map(|q| json("skills", &q))
-            .transpose()?,
+        qualification: qualification.map(|q| json("skills", &q)).transpose()?,
         forced_by,
         name,
         environment,

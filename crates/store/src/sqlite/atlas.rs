@@ -12,7 +12,10 @@ pub async fn grids(conn: &mut SqliteConnection) -> Result<Option<serde_json::Val
     row.map(|(b,)| json("atlas_grids", &b)).transpose()
 }
 
-pub async fn set_grids(conn: &mut SqliteConnection, body: &serde_json::Value) -> Result<(), StoreError> {
+pub async fn set_grids(
+    conn: &mut SqliteConnection,
+    body: &serde_json::Value,
+) -> Result<(), StoreError> {
     sqlx::query(
         "INSERT INTO atlas_grids (id, body) VALUES (1, ?1)
          ON CONFLICT (id) DO UPDATE SET body = excluded.body",

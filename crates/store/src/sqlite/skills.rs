@@ -116,9 +116,11 @@ pub async fn force(conn: &mut SqliteConnection, name: &str, by: &str) -> Result<
 
 /// Active skills the graph may answer (admitted or forced).
 pub async fn count_active(conn: &mut SqliteConnection) -> Result<usize, StoreError> {
-    let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM skills WHERE status = 'active' AND admission <> 'pending'")
-        .fetch_one(conn)
-        .await?;
+    let (n,): (i64,) = sqlx::query_as(
+        "SELECT COUNT(*) FROM skills WHERE status = 'active' AND admission <> 'pending'",
+    )
+    .fetch_one(conn)
+    .await?;
     Ok(n as usize)
 }
 
